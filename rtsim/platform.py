@@ -118,6 +118,18 @@ class Scheduler(_Strict):
         None, ge=0, description="how far below the least virtual runtime a waking thread is placed; None = "
                                 "quantum_ms (classic CFS); 0 for EEVDF kernels (6.6+), which keep no sleeper credit")
     rt_priority_max: int = 99
+    runqueues: Literal["global", "per_core"] = Field(
+        "global", description="where waiting threads wait: 'global' = one queue, a freed core runs the best waiter "
+                              "from anywhere (no core idles while work waits); 'per_core' = Linux's per-CPU runqueues "
+                              "(wake-up placement, pulls of cache-cold waiters only, periodic balancing: "
+                              "rtsim.engine.cpu.PerCoreScheduler)")
+    migration_cost_ms: float = Field(
+        0.5, ge=0, description="per_core: a waiter that ran less than this long ago is cache hot and is not pulled "
+                               "to another core (Linux sysctl_sched_migration_cost, default 0.5 ms)")
+    balance_interval_ms: float = Field(
+        4.0, gt=0, description="per_core: period of the load balancing that moves cold waiters to idle cores "
+                               "(Linux: the domain's balance interval, 1 ms per CPU in it, but at least one "
+                               "scheduler tick: 4 ms at HZ=250)")
 
 
 class Background(_Strict):

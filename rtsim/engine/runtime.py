@@ -15,7 +15,7 @@ import numpy as np
 import simpy
 
 from rtsim import timemodels
-from rtsim.engine.cpu import CpuScheduler, SimThread
+from rtsim.engine.cpu import SimThread, make_cpu_scheduler
 from rtsim.engine.locks import FifoLock
 from rtsim.engine.topics import Delivery, Message, SubscriptionBuffer
 from rtsim.errors import ScenarioError
@@ -171,10 +171,7 @@ class Simulation:
         self.base_dir = base_dir
         self.platform: Platform = scenario.platform
         self.env = simpy.Environment()
-        sched = self.platform.scheduler
-        self.cpu = CpuScheduler(self.env, self.platform.cores, ms_to_ns(sched.quantum_ms),
-                                ms_to_ns(sched.wakeup_granularity_ms), record_slices,
-                                None if sched.sleeper_credit_ms is None else ms_to_ns(sched.sleeper_credit_ms))
+        self.cpu = make_cpu_scheduler(self.env, self.platform.cores, self.platform.scheduler, record_slices)
         self.accelerators = {a.name: AcceleratorRt(self.env, a) for a in self.platform.accelerators}
         self.records = Records()
         self._next_msg_id = 0
