@@ -4,7 +4,10 @@ Prints how it was measured: the host, Python and SimPy versions, the scenario, a
 --repeat runs the wall time, callback executions per wall second and the simulated-to-wall ratio.
 Target (issue 2): >= 20,000 callback executions per second on one core (ratio >= 300).
 
-    python benchmarks/engine_speed.py [--hours 1] [--repeat 3]
+    python benchmarks/engine_speed.py [--hours 1] [--repeat 3] [--runqueues global,per_core]
+
+With several --runqueues models the runs alternate between them and the last line gives each
+model's median wall time relative to the first's.
 """
 
 from __future__ import annotations
@@ -21,13 +24,13 @@ from rtsim.engine import simulate
 from rtsim.scenario import scenario_from_dict
 
 
-def pipeline(hours: float) -> dict:
+def pipeline(hours: float, runqueues: str = "global") -> dict:
     def seg(mean):
         return [{"resource": "cpu", "ms": {"dist": "lognormal", "mean": mean, "std": mean / 5}}]
 
     return {
         "name": "bench-3cb-mt4",
-        "platform": {"cores": 4},
+        "platform": {"cores": 4, "scheduler": {"runqueues": runqueues}},
         "run": {"duration_s": hours * 3600, "warmup_s": 1, "seed": 7},
         "sources": [{"name": "camera", "topic": "/image", "rate_hz": 20, "jitter_ms": 1, "bytes": 921600}],
         "processes": [{"name": "detector", "executor": {"kind": "multi_threaded", "threads": 4}, "nodes": [
@@ -46,24 +49,33 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--runqueues", default="global", help="scheduler models to time, comma separated")
     args = ap.parse_args()
-    sc = scenario_from_dict(pipeline(args.hours))
+    models = args.runqueues.split(",")
+    scenarios = {m: scenario_from_dict(pipeline(args.hours, m)) for m in models}
+    sc = scenarios[models[0]]
     print(f"host: {platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f}")
     print(f"python {platform.python_version()}, simpy {simpy.__version__}; one process, one core used")
     print(f"scenario: {sc.name}, {args.hours:g} h simulated, 20 fps, 3 callbacks, multi_threaded x 4, 4 cores")
-    rates, ratios = [], []
+    walls = {m: [] for m in models}
     for i in range(args.repeat):
-        t0 = time.perf_counter()
-        res = simulate(sc)
-        wall = time.perf_counter() - t0
-        n = len(res.callbacks)
-        rates.append(n / wall)
-        ratios.append(args.hours * 3600 / wall)
-        print(f"run {i + 1}: {n} callback executions in {wall:.2f} s wall: {n / wall:,.0f} /s, "
-              f"simulated/wall = {args.hours * 3600 / wall:,.0f}")
-    print(f"median: {statistics.median(rates):,.0f} callback executions per wall second, "
-          f"simulated/wall = {statistics.median(ratios):,.0f} (target >= 20,000 /s and >= 300)")
+        for m in models:
+            t0 = time.perf_counter()
+            res = simulate(scenarios[m])
+            wall = time.perf_counter() - t0
+            walls[m].append(wall)
+            n = len(res.callbacks)
+            print(f"run {i + 1} ({m}): {n} callback executions in {wall:.2f} s wall: {n / wall:,.0f} /s, "
+                  f"simulated/wall = {args.hours * 3600 / wall:,.0f}")
+    for m in models:
+        wall = statistics.median(walls[m])
+        print(f"median ({m}): {n / wall:,.0f} callback executions per wall second, "
+              f"simulated/wall = {args.hours * 3600 / wall:,.0f} (target >= 20,000 /s and >= 300)")
+    if len(models) > 1:
+        base = statistics.median(walls[models[0]])
+        print("wall time relative to " + models[0] + ": " +
+              ", ".join(f"{m} {statistics.median(walls[m]) / base:.3f}" for m in models[1:]))
 
 
 if __name__ == "__main__":

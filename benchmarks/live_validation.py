@@ -55,9 +55,11 @@ def _seg(name, ms, gil):
     return {"name": name, "gil": gil, "ms": {"dist": "lognormal", "mean": ms, "std": 0.1 * ms}}
 
 
-def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: float | None = None) -> Scenario:
+def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: float | None = None,
+             scheduler: dict | None = None) -> Scenario:
     """One study configuration; graph ``chain-mt-pinned`` is Chain-MT with its last processes pinned
-    to distinct cores (the preprocessing one left free)."""
+    to distinct cores (the preprocessing one left free). ``scheduler`` overrides fields of the
+    platform's ``scheduler`` section (``{"runqueues": "per_core"}``)."""
     stages = STAGES_MS[detector]
     pinned = graph == "chain-mt-pinned"
     graph = "chain-mt" if pinned else graph
@@ -65,6 +67,8 @@ def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: 
     plat = {"base": PLATFORM, "cores": cores}
     if background:
         plat["background"] = {"threads_per_core": background}
+    if scheduler:
+        plat["scheduler"] = dict(scheduler)
     base = {"name": f"{detector}-{graph}-{cores}c", "platform": plat,
             "run": {"duration_s": DURATION_S, "warmup_s": WARMUP_S, "seed": SEED},
             "sources": [{"name": "camera", "topic": "/image", "rate_hz": rate_hz, "bytes": FRAME_BYTES}],

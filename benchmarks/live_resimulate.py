@@ -1,0 +1,168 @@
+"""Re-simulate the live validation study with another CPU scheduler model, without running live.
+
+Reads the live numbers a run of benchmarks/live_validation.py stored (benchmarks/results/
+live-validation.json), rebuilds every configuration's scenario with live_validation.scenario() at the
+rates that were run live, each with the background load measured during its live run (as the study
+did), and simulates it once with the scheduler model the study used (``runqueues: global``) and once
+with Linux's per-core runqueues (``runqueues: per_core`` and the kernel's default migration cost and
+balance interval). Compares both with the live numbers: the onset (output rate at the 1.3x point) and
+the mean and p95 end-to-end latency at the 0.6x (below) and 0.9x (near) points.
+
+A second table is a diagnostic, not a model: the onset if a waking thread always preempted the
+running one unless it had run more (the scheduler's wake-up granularity set below zero, which no
+platform file can do), with each runqueue model. It asks whether the misses are about wake-up
+preemption (EEVDF preempts at once where CFS waited for a granularity) rather than runqueues.
+
+    python benchmarks/live_resimulate.py [--live benchmarks/results/live-validation.json] [--json OUT]
+
+Prints Markdown tables; --json writes every number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.live_validation import point_stats, rel, scenario  # noqa: E402
+from rtsim.engine import Simulation  # noqa: E402
+
+#: the models compared; everything else comes from the platform file
+MODELS = {"global": {"runqueues": "global"}, "per_core": {"runqueues": "per_core"}}
+#: diagnostics: (scheduler fields, a waking thread preempts at once)
+DIAGNOSTICS = {"global, wake-up preempts": ({"runqueues": "global"}, True),
+               "per_core, wake-up preempts": ({"runqueues": "per_core"}, True)}
+POINTS = ("below", "near", "above")
+KEYS = ("mean_ms", "p95_ms", "output_hz", "ours_cpu", "exec_mean_ms")
+
+
+def sim_point(sc, preempt_at_once: bool = False) -> dict:
+    sim = Simulation(sc)
+    if preempt_at_once:
+        sim.cpu.wakeup_granularity_ns = -1  # preempt unless the waking thread has run more
+    res = sim.run()
+    out = point_stats(res.summary())
+    out["ours_cpu"] = float(np.mean(res.core_utilisation))
+    out["exec_mean_ms"] = float(res.measured_callbacks()["exec_ns"].mean() / 1e6)
+    return out
+
+
+def resimulate(entry: dict, scheduler: dict, points=POINTS, preempt_at_once: bool = False) -> dict:
+    """The study's simulated numbers for one configuration under ``scheduler``: per point, the mean
+    over the live repeats of a simulation with that repeat's measured background."""
+    out = {}
+    for label in points:
+        p = entry["points"][label]
+        runs = [sim_point(scenario(entry["detector"], entry["graph"], entry["cores"], p["rate_hz"],
+                                   v.get("background"), scheduler=scheduler), preempt_at_once) for v in p["live"]]
+        out[label] = {k: float(np.mean([r[k] for r in runs])) for k in KEYS}
+    return out
+
+
+def live_numbers(entry: dict) -> dict:
+    out = {}
+    for label in POINTS:
+        lv = entry["points"][label]["live"]
+        out[label] = {k: float(np.mean([v[k] for v in lv])) for k in ("mean_ms", "p95_ms", "output_hz", "exec_mean_ms")}
+        ours = [v.get("ours_cpu") for v in lv if v.get("ours_cpu") is not None]
+        out[label]["ours_cpu"] = float(np.mean(ours)) if ours else None
+    return out
+
+
+def _pct(x):
+    return "-" if x is None else f"{100 * x:+.1f}%"
+
+
+def table(rows: list[dict]) -> list[str]:
+    lines = ["| configuration | onset live Hz | global Hz | error | per_core Hz | error | "
+             "busy at 1.3x live / global / per_core | below mean err global / per_core | "
+             "below p95 err global / per_core | near mean err global / per_core | near p95 err global / per_core |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lv, g, pc = r["live"], r["global"], r["per_core"]
+
+        def err(model, label, key, lv=lv):
+            return rel(model[label][key], lv[label][key])
+
+        busy = lv["above"]["ours_cpu"]
+        lines.append(
+            f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
+            f"{g['above']['output_hz']:.1f} | {_pct(err(g, 'above', 'output_hz'))} | "
+            f"{pc['above']['output_hz']:.1f} | {_pct(err(pc, 'above', 'output_hz'))} | "
+            f"{'-' if busy is None else f'{busy:.2f}'} / {g['above']['ours_cpu']:.2f} / {pc['above']['ours_cpu']:.2f} | "
+            + " | ".join(f"{_pct(err(g, label, key))} / {_pct(err(pc, label, key))}"
+                         for label in ("below", "near") for key in ("mean_ms", "p95_ms")) + " |")
+    return lines
+
+
+def diagnostic_table(rows: list[dict]) -> list[str]:
+    names = list(DIAGNOSTICS)
+    lines = ["| configuration | onset live Hz | " + " | ".join(f"{n} Hz | error" for n in names) +
+             " | busy at 1.3x live / " + " / ".join(names) + " |",
+             "|---|---|" + "---|---|" * len(names) + "---|"]
+    for r in rows:
+        lv = r["live"]["above"]
+        cells = []
+        for n in names:
+            d = r["diagnostics"][n]["above"]
+            cells.append(f"{d['output_hz']:.1f} | {_pct(rel(d['output_hz'], lv['output_hz']))}")
+        busy = "-" if lv["ours_cpu"] is None else f"{lv['ours_cpu']:.2f}"
+        lines.append(f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['output_hz']:.1f} | " + " | ".join(cells) +
+                     f" | {busy} / " + " / ".join(f"{r['diagnostics'][n]['above']['ours_cpu']:.2f}" for n in names) + " |")
+    return lines
+
+
+def verdict(rows: list[dict]) -> list[str]:
+    lines = []
+    for model in MODELS:
+        def within(label, key, tol, m=model):
+            return sum(1 for r in rows if abs(rel(r[m][label][key], r["live"][label][key])) <= tol)
+
+        lines.append(f"- {model}: onset within 5% {within('above', 'output_hz', 0.05)} of {len(rows)}, within 10% "
+                     f"{within('above', 'output_hz', 0.10)}; below mean within 10% {within('below', 'mean_ms', 0.10)}, "
+                     f"below p95 within 15% {within('below', 'p95_ms', 0.15)}; near mean within 10% "
+                     f"{within('near', 'mean_ms', 0.10)}, near p95 within 15% {within('near', 'p95_ms', 0.15)}")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--live", type=Path, default=ROOT / "benchmarks" / "results" / "live-validation.json")
+    ap.add_argument("--json", type=Path, default=None, help="write every number here")
+    args = ap.parse_args()
+    raw = args.live.read_bytes()
+    study = json.loads(raw)
+    rows = []
+    for entry in study["results"]:
+        row = {"detector": entry["detector"], "graph": entry["graph"], "cores": entry["cores"],
+               "live": live_numbers(entry)}
+        for model, sched in MODELS.items():
+            row[model] = resimulate(entry, sched)
+        row["diagnostics"] = {n: resimulate(entry, sched, ("above",), at_once)
+                              for n, (sched, at_once) in DIAGNOSTICS.items()}
+        rows.append(row)
+        print(f"{entry['detector']} {entry['graph']} {entry['cores']}c: onset live {row['live']['above']['output_hz']:.1f}"
+              f" global {row['global']['above']['output_hz']:.1f} per_core {row['per_core']['above']['output_hz']:.1f}",
+              file=sys.stderr, flush=True)
+    lines = [f"Live numbers: {args.live.name} (sha256 {hashlib.sha256(raw).hexdigest()[:12]}, live run load average "
+             f"{study.get('load_before', float('nan')):.2f} / {study.get('load_after', float('nan')):.2f}).", "",
+             *table(rows), "", *verdict(rows), "", "Diagnostic (not a model):", "", *diagnostic_table(rows)]
+    print("\n".join(lines))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"live_file": args.live.name, "sha256": hashlib.sha256(raw).hexdigest(),
+                                         "models": MODELS, "diagnostics": {n: {"scheduler": s, "preempt_at_once": a}
+                                                                           for n, (s, a) in DIAGNOSTICS.items()},
+                                         "rows": rows}, indent=1))
+        print(f"wrote {args.json}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
