@@ -57,6 +57,22 @@ provenance:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
       credit'
+  scheduler.runqueues:
+    kind: derived
+    source: 'Linux keeps one runqueue per CPU (kernel/sched/fair.c: select_task_rq_fair
+      and select_idle_sibling place a waking task, newidle_balance / load_balance pull
+      only tasks that can_migrate_task and not task_hot); re-simulating the live study
+      with it: docs/executors.md, "Per-core runqueues"'
+  scheduler.migration_cost_ms:
+    kind: derived
+    source: 'kernel default sysctl_sched_migration_cost = 500000 ns (kernel/sched/fair.c);
+      not readable here (no debugfs), assumed unchanged'
+  scheduler.balance_interval_ms:
+    kind: derived
+    source: 'kernel/sched/topology.c sd_init: balance_interval = min_interval = 1 ms
+      per CPU of the domain (2 ms for these 2 CPUs sharing one L3), rounded up to
+      one jiffy by get_sd_balance_interval; CONFIG_HZ=250 (/proc/config.gz of kernel
+      6.18.44-fc-v1782): 4 ms'
 executor:
   wakeup_us: 26.53
   rclcpp_wait_us: 81.57
@@ -81,3 +97,6 @@ transport:
 scheduler:
   quantum_ms: 3.95
   sleeper_credit_ms: 0.0
+  runqueues: per_core
+  migration_cost_ms: 0.5
+  balance_interval_ms: 4.0
