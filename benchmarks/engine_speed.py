@@ -7,7 +7,8 @@ Target (issue 2): >= 20,000 callback executions per second on one core (ratio >=
     python benchmarks/engine_speed.py [--hours 1] [--repeat 3] [--runqueues global,per_core]
 
 With several --runqueues models the runs alternate between them and the last line gives each
-model's median wall time relative to the first's.
+model's median wall time relative to the first's. --contended times instead the live study's most
+contended case: optical-flow Chain-MT, three processes on 2 cores at 148 Hz (1.3x its onset).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ import argparse
 import os
 import platform
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import simpy
 
@@ -50,27 +53,36 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--runqueues", default="global", help="scheduler models to time, comma separated")
+    ap.add_argument("--contended", action="store_true", help="the live study's OF Chain-MT, 2 cores, 148 Hz")
     args = ap.parse_args()
     models = args.runqueues.split(",")
-    scenarios = {m: scenario_from_dict(pipeline(args.hours, m)) for m in models}
+    if args.contended:
+        sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+        from benchmarks.live_validation import scenario
+
+        scenarios = {m: scenario("of", "chain-mt", 2, 148.2, scheduler={"runqueues": m}) for m in models}
+    else:
+        scenarios = {m: scenario_from_dict(pipeline(args.hours, m)) for m in models}
     sc = scenarios[models[0]]
     print(f"host: {platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f}")
     print(f"python {platform.python_version()}, simpy {simpy.__version__}; one process, one core used")
-    print(f"scenario: {sc.name}, {args.hours:g} h simulated, 20 fps, 3 callbacks, multi_threaded x 4, 4 cores")
+    what = "148 Hz, 3 processes, 2 cores" if args.contended else "20 fps, 3 callbacks, multi_threaded x 4, 4 cores"
+    print(f"scenario: {sc.name}, {args.hours:g} h simulated, {what}")
     walls = {m: [] for m in models}
+    counts = {}
     for i in range(args.repeat):
         for m in models:
             t0 = time.perf_counter()
-            res = simulate(scenarios[m])
+            res = simulate(scenarios[m], duration_s=args.hours * 3600)
             wall = time.perf_counter() - t0
             walls[m].append(wall)
-            n = len(res.callbacks)
+            n = counts[m] = len(res.callbacks)
             print(f"run {i + 1} ({m}): {n} callback executions in {wall:.2f} s wall: {n / wall:,.0f} /s, "
                   f"simulated/wall = {args.hours * 3600 / wall:,.0f}")
     for m in models:
         wall = statistics.median(walls[m])
-        print(f"median ({m}): {n / wall:,.0f} callback executions per wall second, "
+        print(f"median ({m}): {counts[m] / wall:,.0f} callback executions per wall second, "
               f"simulated/wall = {args.hours * 3600 / wall:,.0f} (target >= 20,000 /s and >= 300)")
     if len(models) > 1:
         base = statistics.median(walls[models[0]])
