@@ -7,7 +7,8 @@ Target (issue 2): >= 20,000 callback executions per second on one core (ratio >=
     python benchmarks/engine_speed.py [--hours 1] [--repeat 3] [--runqueues global,per_core]
 
 With several --runqueues models the runs alternate between them and the last line gives each
-model's median wall time relative to the first's. --contended times instead the live study's most
+model's median wall time relative to the first's (the very first run of a process is slower, so
+compare with --repeat 3 or more). --contended times instead the live study's most
 contended case: optical-flow Chain-MT, three processes on 2 cores at 148 Hz (1.3x its onset).
 """
 
