@@ -4,7 +4,7 @@ Prints how it was measured: the host, Python and SimPy versions, the scenario, a
 --repeat runs the wall time, callback executions per wall second and the simulated-to-wall ratio.
 Target (issue 2): >= 20,000 callback executions per second on one core (ratio >= 300).
 
-    python benchmarks/engine_speed.py [--hours 1] [--repeat 3] [--runqueues global,per_core]
+    python benchmarks/engine_speed.py [--hours 1] [--repeat 3] [--runqueues global,per_core,per_core+eevdf]
 
 With several --runqueues models the runs alternate between them and the last line gives each
 model's median wall time relative to the first's (the very first run of a process is slower, so
@@ -28,13 +28,19 @@ from rtsim.engine import simulate
 from rtsim.scenario import scenario_from_dict
 
 
+def sched(model: str) -> dict:
+    """A model name as --runqueues takes it: 'global', 'per_core', or 'per_core+eevdf' (wakeup: eevdf)."""
+    runqueues, _, wakeup = model.partition("+")
+    return {"runqueues": runqueues, **({"wakeup": wakeup} if wakeup else {})}
+
+
 def pipeline(hours: float, runqueues: str = "global") -> dict:
     def seg(mean):
         return [{"resource": "cpu", "ms": {"dist": "lognormal", "mean": mean, "std": mean / 5}}]
 
     return {
         "name": "bench-3cb-mt4",
-        "platform": {"cores": 4, "scheduler": {"runqueues": runqueues}},
+        "platform": {"cores": 4, "scheduler": sched(runqueues)},
         "run": {"duration_s": hours * 3600, "warmup_s": 1, "seed": 7},
         "sources": [{"name": "camera", "topic": "/image", "rate_hz": 20, "jitter_ms": 1, "bytes": 921600}],
         "processes": [{"name": "detector", "executor": {"kind": "multi_threaded", "threads": 4}, "nodes": [
@@ -61,7 +67,7 @@ def main() -> None:
         sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
         from benchmarks.live_validation import scenario
 
-        scenarios = {m: scenario("of", "chain-mt", 2, 148.2, scheduler={"runqueues": m}) for m in models}
+        scenarios = {m: scenario("of", "chain-mt", 2, 148.2, scheduler=sched(m)) for m in models}
     else:
         scenarios = {m: scenario_from_dict(pipeline(args.hours, m)) for m in models}
     sc = scenarios[models[0]]

@@ -6,7 +6,9 @@ rates that were run live, each with the background load measured during its live
 did), and simulates it once with the scheduler model the study used (``runqueues: global``) and once
 with Linux's per-core runqueues (``runqueues: per_core`` and the kernel's default migration cost and
 balance interval). Compares both with the live numbers: the onset (output rate at the 1.3x point) and
-the mean and p95 end-to-end latency at the 0.6x (below) and 0.9x (near) points.
+the mean and p95 end-to-end latency at the 0.6x (below) and 0.9x (near) points. A third model adds
+EEVDF's wake-up and slice rules to the per-core runqueues (``wakeup: eevdf``, kernel defaults); its
+table sets it beside per_core with CFS's rules.
 
 A second table is a diagnostic, not a model: the onset if a waking thread always preempted the
 running one unless it had run more (the scheduler's wake-up granularity set below zero, which no
@@ -35,7 +37,8 @@ from benchmarks.live_validation import point_stats, rel, scenario  # noqa: E402
 from rtsim.engine import Simulation  # noqa: E402
 
 #: the models compared; everything else comes from the platform file
-MODELS = {"global": {"runqueues": "global"}, "per_core": {"runqueues": "per_core"}}
+MODELS = {"global": {"runqueues": "global"}, "per_core": {"runqueues": "per_core"},
+          "per_core eevdf": {"runqueues": "per_core", "wakeup": "eevdf"}}
 #: diagnostics: (scheduler fields, a waking thread preempts at once)
 DIAGNOSTICS = {"global, wake-up preempts": ({"runqueues": "global"}, True),
                "per_core, wake-up preempts": ({"runqueues": "per_core"}, True)}
@@ -119,6 +122,23 @@ def diagnostic_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+def eevdf_table(rows: list[dict]) -> list[str]:
+    lines = ["| configuration | onset live Hz | per_core cfs Hz | error | per_core eevdf Hz | error | "
+             "busy at 1.3x live / cfs / eevdf | near mean err cfs / eevdf | near p95 err cfs / eevdf |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lv, c, e = r["live"], r["per_core"], r["per_core eevdf"]
+        busy = "-" if lv["above"]["ours_cpu"] is None else f"{lv['above']['ours_cpu']:.2f}"
+        lines.append(
+            f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
+            f"{c['above']['output_hz']:.1f} | {_pct(rel(c['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{e['above']['output_hz']:.1f} | {_pct(rel(e['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{busy} / {c['above']['ours_cpu']:.2f} / {e['above']['ours_cpu']:.2f} | " +
+            " | ".join(f"{_pct(rel(c['near'][k], lv['near'][k]))} / {_pct(rel(e['near'][k], lv['near'][k]))}"
+                       for k in ("mean_ms", "p95_ms")) + " |")
+    return lines
+
+
 def verdict(rows: list[dict]) -> list[str]:
     lines = []
     for model in MODELS:
@@ -149,11 +169,13 @@ def main() -> None:
                               for n, (sched, at_once) in DIAGNOSTICS.items()}
         rows.append(row)
         print(f"{entry['detector']} {entry['graph']} {entry['cores']}c: onset live {row['live']['above']['output_hz']:.1f}"
-              f" global {row['global']['above']['output_hz']:.1f} per_core {row['per_core']['above']['output_hz']:.1f}",
+              f" global {row['global']['above']['output_hz']:.1f} per_core {row['per_core']['above']['output_hz']:.1f}"
+              f" per_core eevdf {row['per_core eevdf']['above']['output_hz']:.1f}",
               file=sys.stderr, flush=True)
     lines = [f"Live numbers: {args.live.name} (sha256 {hashlib.sha256(raw).hexdigest()[:12]}, live run load average "
              f"{study.get('load_before', float('nan')):.2f} / {study.get('load_after', float('nan')):.2f}).", "",
-             *table(rows), "", *verdict(rows), "", "Diagnostic (not a model):", "", *diagnostic_table(rows)]
+             *table(rows), "", "EEVDF wake-up (per_core):", "", *eevdf_table(rows), "", *verdict(rows), "",
+             "Diagnostic (not a model):", "", *diagnostic_table(rows)]
     print("\n".join(lines))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

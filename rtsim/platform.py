@@ -130,6 +130,24 @@ class Scheduler(_Strict):
         4.0, gt=0, description="per_core: period of the load balancing that moves cold waiters to idle cores "
                                "(Linux: the domain's balance interval, 1 ms per CPU in it, but at least one "
                                "scheduler tick: 4 ms at HZ=250)")
+    wakeup: Literal["cfs", "eevdf"] = Field(
+        "cfs", description="SCHED_OTHER wake-up and slice rules: 'cfs' = a waking thread preempts one whose virtual "
+                           "runtime is ahead by more than wakeup_granularity_ms, slices of quantum_ms; 'eevdf' = Linux "
+                           ">= 6.6 (per_core only): lag kept across sleep, placement at the average virtual runtime "
+                           "less the lag, virtual deadlines, the earliest eligible deadline runs, RUN_TO_PARITY, "
+                           "slice expiry noticed at scheduler ticks (docs/executors.md, 'EEVDF wake-up')")
+    base_slice_ms: float | None = Field(
+        None, gt=0, description="eevdf: the request size (sysctl_sched_base_slice); None = the kernel default "
+                                "0.70 ms x (1 + ilog2(min(cores, 8))) (Linux >= 6.15; 0.75 ms before)")
+    tick_ms: float = Field(
+        4.0, gt=0, description="eevdf: scheduler tick period, when a running thread's passed deadline is noticed "
+                               "(1000 / CONFIG_HZ ms; 4 ms at HZ=250)")
+
+    @model_validator(mode="after")
+    def _eevdf_per_core(self) -> Scheduler:
+        if self.wakeup == "eevdf" and self.runqueues != "per_core":
+            raise ValueError("wakeup: eevdf is modelled with runqueues: per_core only")
+        return self
 
 
 class Background(_Strict):

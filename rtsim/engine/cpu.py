@@ -47,6 +47,11 @@ class SimThread:
     tid: int = 0
     #: when it last stopped running (ns); per_core: a queued thread is cache hot shortly after
     last_ran_ns: float = -math.inf
+    #: eevdf: virtual deadline, lag kept across sleep, slice protection (RUN_TO_PARITY), ticks seen
+    deadline: int = 0
+    vlag: int = 0
+    vprot: int = 0
+    tick_seen: int = 0
 
     @property
     def rank(self) -> int:
@@ -338,11 +343,17 @@ class PerCoreScheduler(CpuScheduler):
     min_vruntime: list[int] = field(init=False)
     _tick_pending: bool = field(init=False, default=False)
     pulls: int = field(init=False, default=0)
+    #: EEVDF wake-up and slices (``wakeup: eevdf``) instead of CFS's granularity and quantum
+    eevdf: bool = False
+    base_slice_ns: int = 1_400_000
+    tick_ns: int = 4_000_000
+    zero_v: list[int] = field(init=False)
 
     def __post_init__(self):
         super().__post_init__()
         self.rq = [[] for _ in range(self.ncores)]
         self.min_vruntime = [0] * self.ncores
+        self.zero_v = [0] * self.ncores
 
     # -- public ---------------------------------------------------------------------------------
 
@@ -366,7 +377,8 @@ class PerCoreScheduler(CpuScheduler):
             res = self.reserved[c]
             if res is not None and res[0] is th and self.running[c] is None:
                 self.reserved[c] = None
-                self._place(th, c)
+                if not self.eevdf:  # eevdf: it never slept, keeps its virtual runtime and deadline
+                    self._place(th, c)
                 self._start(job, c, slice_end=res[1])
                 return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
@@ -374,6 +386,9 @@ class PerCoreScheduler(CpuScheduler):
             core = th.last_core if th.last_core in idle else idle[0]
             self._place(th, core)
             self._start(job, core)
+            return
+        if self.eevdf and th.rank == 0:
+            self._arrive_eevdf(job)
             return
         if th.rank > 0:
             victim = self._victim_for(job)
@@ -406,6 +421,9 @@ class PerCoreScheduler(CpuScheduler):
         """A CFS thread joins ``core``: carry its virtual runtime over if it comes from another core
         (a migrated thread is cold), and bring a sleeper up to the queue's minimum less the credit."""
         if th.policy != "other":
+            return
+        if self.eevdf:
+            self._place_eevdf(th, core)
             return
         if th.last_core >= 0 and th.last_core != core:
             th.vruntime += self._core_min_vruntime(core) - self._core_min_vruntime(th.last_core)
@@ -452,10 +470,20 @@ class PerCoreScheduler(CpuScheduler):
         job.thread.last_core = core
         if job.remaining != math.inf:
             self._schedule(job, now + job.remaining)
+        if self.eevdf:
+            if job.thread.rank == 0:
+                th = job.thread
+                th.tick_seen = now
+                if slice_end != "cont":  # a fresh pick (set_next_entity): protect to the deadline
+                    th.vprot = th.deadline
+                self._arm_deadline(job)
+            return
         if job.thread.rank == 0 and self.rq[core]:
             self._arm_slice(job, slice_end if now < slice_end < math.inf else now + self.quantum_ns)
 
     def _stop(self, job: Job) -> None:
+        if self.eevdf and job.thread.rank == 0 and job.core >= 0:
+            self._update_curr(job)
         super()._stop(job)
         job.thread.last_ran_ns = self.env.now
 
@@ -464,6 +492,10 @@ class PerCoreScheduler(CpuScheduler):
             return
         core = job.core
         slice_end = job.slice_end
+        if self.eevdf and job.thread.rank == 0:
+            self._update_curr(job)
+            job.thread.vlag = self._lag(job.thread, core)
+            slice_end = "cont"
         self._stop(job)
         job.remaining = 0
         job.done.succeed()
@@ -483,6 +515,9 @@ class PerCoreScheduler(CpuScheduler):
         if job.version != version or job.core < 0:
             return
         core = job.core
+        if self.eevdf:
+            self._tick_eevdf(job, core)
+            return
         nxt = self._pick_own(core)
         if nxt is None:
             job.slice_end = math.inf
@@ -505,6 +540,10 @@ class PerCoreScheduler(CpuScheduler):
         queue = self.rq[core]
         if not queue:
             return None
+        if self.eevdf:
+            best = self._pick_eevdf(core, None, queue)
+            queue.remove(best)
+            return best
         best = queue[0]
         for job in queue:
             if job.thread.vruntime < best.thread.vruntime:
@@ -532,8 +571,17 @@ class PerCoreScheduler(CpuScheduler):
                         best is None or th.last_ran_ns < best.thread.last_ran_ns):
                     best = job
             if best is not None:
-                self.rq[src].remove(best)
                 th = best.thread
+                if self.eevdf:  # migrate_task_rq_fair: lag and relative deadline travel with it
+                    th.vlag = self._lag(th, src)
+                    rel = th.deadline - th.vruntime
+                    self.rq[src].remove(best)
+                    self._place_eevdf(th, core)
+                    th.deadline = th.vruntime + rel
+                    th.last_ran_ns = -math.inf
+                    self.pulls += 1
+                    return best
+                self.rq[src].remove(best)
                 th.vruntime += self._core_min_vruntime(core) - self._core_min_vruntime(src)
                 self.pulls += 1
                 return best
@@ -547,6 +595,151 @@ class PerCoreScheduler(CpuScheduler):
             self._start(nxt, core)
         else:
             self._want_balance()
+
+    # -- EEVDF (wakeup: eevdf) -------------------------------------------------------------------
+    # Equal weights (every thread nice 0), so virtual time runs at wall-clock speed for the running
+    # thread, the weighted average is the plain mean, and calc_delta_fair(x) = x. Kernel names in
+    # docs/executors.md, "EEVDF wake-up".
+
+    def _v_sum(self, core: int) -> tuple[int, int]:
+        """Sum and count of the virtual runtimes of the CFS threads on ``core`` (running and queued)."""
+        cur = self.running[core]
+        total, n = 0, 0
+        if cur is not None and cur.thread.rank == 0:
+            total, n = self._vruntime_now(cur), 1
+        for j in self.rq[core]:
+            if j.thread.rank == 0:
+                total += j.thread.vruntime
+                n += 1
+        return total, n
+
+    def _avg_v(self, core: int) -> int:
+        """avg_vruntime: the mean virtual runtime on ``core``; of an empty queue, the last one."""
+        total, n = self._v_sum(core)
+        if n:
+            self.zero_v[core] = total // n
+        return self.zero_v[core]
+
+    def _lag(self, th: SimThread, core: int) -> int:
+        """entity_lag: V - v, clamped to max(2 slices, one tick); ``th`` is still on ``core``."""
+        cur = self.running[core]
+        v = self._vruntime_now(cur) if cur is not None and cur.thread is th else th.vruntime
+        limit = max(2 * self.base_slice_ns, self.tick_ns)
+        return max(-limit, min(limit, self._avg_v(core) - v))
+
+    def _place_eevdf(self, th: SimThread, core: int) -> None:
+        """place_entity with PLACE_LAG: v = V - lag (n + 1) / n for n threads already there;
+        deadline = v + slice."""
+        total, n = self._v_sum(core)
+        if n:
+            avg = total // n
+            self.zero_v[core] = avg
+            th.vruntime = avg - (th.vlag * (n + 1)) // n
+        else:
+            th.vruntime = self.zero_v[core]
+        th.deadline = th.vruntime + self.base_slice_ns
+
+    def _update_curr(self, job: Job) -> bool:
+        """update_curr for the running ``job`` now: the ticks since the last look renew its deadline
+        each time its virtual runtime has reached it (update_deadline), then so does now. True if
+        the deadline passed now (the running thread has used its request)."""
+        th, now, tick = job.thread, self.env.now, self.tick_ns
+        while True:
+            t_d = job.started_at + th.deadline - th.vruntime  # when v reaches the deadline
+            t = max(t_d, th.tick_seen + 1)
+            t = -(-t // tick) * tick  # the tick that notices it
+            if t > now:
+                break
+            th.deadline = th.vruntime + (t - job.started_at) + self.base_slice_ns
+            th.tick_seen = t
+        th.tick_seen = max(th.tick_seen, now)
+        v = self._vruntime_now(job)
+        if v >= th.deadline:
+            th.deadline = v + self.base_slice_ns
+            return True
+        return False
+
+    def _pick_eevdf(self, core: int, cur: Job | None, queue: list[Job], protect: bool = True) -> Job:
+        """__pick_eevdf: the running job if still protected (RUN_TO_PARITY: v < vprot) and eligible,
+        else the eligible job (v <= V) with the earliest deadline, the running one winning ties only
+        if strictly earlier (entity_before)."""
+        total, n = self._v_sum(core)
+        cands = [j for j in queue if j.thread.rank == 0]
+        if cur is not None:
+            v_cur = self._vruntime_now(cur)
+            if v_cur * n > total:  # not eligible
+                cur = None
+            elif protect and v_cur < cur.thread.vprot:
+                return cur
+        best = None
+        for j in cands:
+            if j.thread.vruntime * n <= total and (best is None or j.thread.deadline < best.thread.deadline):
+                best = j
+        if best is None and cur is None:  # rounding: take the least virtual runtime
+            best = min(cands, key=lambda j: j.thread.vruntime)
+        if best is None or (cur is not None and cur.thread.deadline < best.thread.deadline):
+            return cur
+        return best
+
+    def _arrive_eevdf(self, job: Job) -> None:
+        """A waking CFS thread with no idle core: it queues on its core (placed with its lag), and
+        preempts (check_preempt_wakeup_fair) if update_curr reschedules the running thread (its
+        deadline passed, or it is no longer protected) and the pick is not the running thread."""
+        th = job.thread
+        core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+        self._place_eevdf(th, core)
+        job.queue = core
+        self.rq[core].append(job)
+        cur = self.running[core]  # None: reserved for a thread going on in this instant
+        if cur is None or cur.thread.rank > 0:
+            return
+        resched = self._update_curr(cur)
+        if resched or self._vruntime_now(cur) >= cur.thread.vprot:
+            self._resched(cur, core)
+        else:
+            self._arm_deadline(cur)
+
+    def _resched(self, cur: Job, core: int) -> None:
+        nxt = self._pick_eevdf(core, cur, self.rq[core])
+        if nxt is cur:
+            self._arm_deadline(cur)
+            return
+        self.rq[core].remove(nxt)
+        self._stop(cur)
+        self._requeue(cur, core)
+        self._start(nxt, core)
+        self._want_balance()
+
+    def _arm_deadline(self, job: Job) -> None:
+        """With others queued on its core, the running job is looked at again at the tick that
+        finds it past its deadline (or its protection), whichever is first."""
+        core = job.core
+        if not any(j.thread.rank == 0 for j in self.rq[core]):
+            job.slice_end = math.inf
+            return
+        th = job.thread
+        v = self._vruntime_now(job)
+        if v < th.vprot:
+            dt = min(th.deadline, th.vprot) - v
+        else:  # unprotected: also when it stops being eligible ((v + dt) n > total + dt)
+            total, n = self._v_sum(core)
+            dt = min(th.deadline - v, (total - v * n) // (n - 1) + 1)
+        t = max(self.env.now + dt, th.tick_seen + 1)
+        at = -(-t // self.tick_ns) * self.tick_ns
+        if at != job.slice_end:
+            self._arm_slice(job, at)
+
+    def _tick_eevdf(self, job: Job, core: int) -> None:
+        """Scheduler tick (task_tick_fair -> update_curr): reschedule if the deadline passed or the
+        running thread is not protected; the pick decides who runs."""
+        job.slice_end = math.inf
+        resched = self._update_curr(job)
+        if not any(j.thread.rank == 0 for j in self.rq[core]):
+            return
+        if resched or self._vruntime_now(job) >= job.thread.vprot:
+            self._resched(job, core)
+        else:
+            self._arm_deadline(job)
 
     # -- periodic load balancing ----------------------------------------------------------------
 
@@ -583,6 +776,18 @@ def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_sl
                   sleeper_credit_ns=None if scheduler.sleeper_credit_ms is None
                   else int(round(scheduler.sleeper_credit_ms * ms)))
     if scheduler.runqueues == "per_core":
+        eevdf = {}
+        if getattr(scheduler, "wakeup", "cfs") == "eevdf":
+            eevdf = dict(eevdf=True, base_slice_ns=int(round(base_slice_ms(scheduler, ncores) * ms)),
+                         tick_ns=int(round(scheduler.tick_ms * ms)))
         return PerCoreScheduler(env, ncores, migration_cost_ns=int(round(scheduler.migration_cost_ms * ms)),
-                                balance_interval_ns=int(round(scheduler.balance_interval_ms * ms)), **common)
+                                balance_interval_ns=int(round(scheduler.balance_interval_ms * ms)), **common, **eevdf)
     return CpuScheduler(env, ncores, **common)
+
+
+def base_slice_ms(scheduler, ncores: int) -> float:
+    """sysctl_sched_base_slice: the platform's, else Linux's default 0.70 ms x (1 + ilog2(CPUs)), the
+    CPUs counted up to 8 (kernel/sched/fair.c: get_update_sysctl_factor, SCHED_TUNABLESCALING_LOG)."""
+    if scheduler.base_slice_ms is not None:
+        return scheduler.base_slice_ms
+    return 0.70 * (1 + int(math.log2(min(max(ncores, 1), 8))))
