@@ -5,10 +5,16 @@ per frame of a run; the level may change every frame. Brightness is a pure funct
 
 Rain: three drop sizes, each a mask of drop centres that moves down each frame at its own speed, so
 every drop falls coherently until it leaves the frame; new drops appear where a uniform draw is below
-the frame's level times the fraction of the frame a drop crosses per frame, so the density of drops
-follows the level (within the time a drop takes to cross the frame, about a second). Each mask is dilated to its drop size, smeared by a vertical
-streak kernel and alpha-added (towards white) to the frame. Snow is the same with round, blurred
-flakes that fall slowly and drift sideways.
+the frame's level times the fraction of the frame a drop crosses per frame, so the stationary density
+of drop centres is the level (per pixel and per drop size, as in the paper's augmentation script).
+Each mask is dilated to its drop size, smeared by a vertical streak kernel and alpha-added (towards
+white) to the frame. Snow is the same with round, blurred flakes.
+
+Speeds, streak lengths and density follow the paper's augmentation script (the CPS-NTU-Public
+repository the paper links): every drop size falls 10 px per 640x480 frame (the script's default
+speed), streaks are 15, 22 and 36 px long, and the stationary density of drop centres is ``level``
+per pixel for each drop size. Unlike the script, the frame starts filled (not empty at the top) and the
+drops are alpha-added towards white rather than added with saturation.
 """
 
 from __future__ import annotations
@@ -34,10 +40,10 @@ class _DropClass:
     alpha: float         # opacity at the drop centre
 
 
-_RAIN = (_DropClass(0, 14, 0, 9, 0.45), _DropClass(1, 20, 0, 15, 0.5), _DropClass(2, 28, 1, 23, 0.55))
-_SNOW = (_DropClass(1, 3, 1, 1, 0.8), _DropClass(2, 4, -1, 1, 0.85), _DropClass(3, 6, 1, 1, 0.9))
-# Drop centres per pixel per unit of level: rain streaks are long, so fewer of them fill a frame.
-_DENSITY = {"rain": 0.35, "snow": 1.0}
+_RAIN = (_DropClass(0, 10, 0, 15, 0.15), _DropClass(1, 10, 0, 22, 0.2), _DropClass(2, 10, 0, 36, 0.3))
+_SNOW = (_DropClass(1, 10, 0, 1, 0.8), _DropClass(2, 10, 0, 1, 0.85), _DropClass(3, 10, 0, 1, 0.9))
+# Drop centres per pixel (and per drop size) per unit of level.
+_DENSITY = {"rain": 1.0, "snow": 1.0}
 
 
 def _disc(radius: int) -> np.ndarray:

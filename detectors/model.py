@@ -6,8 +6,9 @@ Layout of a model folder (what ``rtsim train`` writes):
 - ``weights.pt``: the encoders' state dicts (bvae: ``encoder``; of: ``encoder_h``, ``encoder_v``),
   stored in half precision to keep the files small; they are loaded into float32 modules, and the
   calibration was computed after that rounding, so the f32 figures are those of the stored model.
-- ``calibration.json`` (bvae): per precision (f32, qint8, int8-tflite) the chosen latent, calibration
-  KLs and CUSUM decay per factor; f16 uses the f32 calibration (the paper did not recalibrate).
+- ``calibration.json``: per precision (f32, qint8, int8-tflite); bvae: the chosen latent, calibration
+  KLs and CUSUM decay per factor; of: the sorted KLs of the calibration frames (the typicality test's
+  reference). f16 uses the f32 calibration (the paper did not recalibrate).
 - optionally ``encoder.tflite`` (bvae) or ``encoder_h.tflite`` and ``encoder_v.tflite`` (of): user
   supplied full-integer LiteRT files for the int8-tflite precision.
 
@@ -38,7 +39,7 @@ class DetectorModel:
     genes: dict
     encoders: dict[str, Any]                     # name -> float32 torch module (eval mode)
     config: dict = field(default_factory=dict)
-    calibration: dict[str, bvae.Calibration] = field(default_factory=dict)
+    calibration: dict[str, Any] = field(default_factory=dict)   # precision -> bvae/optflow Calibration
     model_dir: Path | None = None
     _runners: dict = field(default_factory=dict, repr=False)
 
@@ -83,11 +84,14 @@ class DetectorModel:
         self._runners[key] = run
         return run
 
-    def calibration_for(self, precision: str) -> bvae.Calibration:
+    def calibration_for(self, precision: str):
+        """The bvae.Calibration or optflow.Calibration for ``precision`` (f16 uses f32's)."""
         key = "f32" if precision == "f16" else precision
         if key in self.calibration:
             return self.calibration[key]
         if not self.calibration:
+            if self.detector == "of":
+                return optflow.placeholder_calibration()
             n = next(iter(self.encoders.values())).mu.out_features
             return bvae.placeholder_calibration(("rain", "brightness"), n)
         raise InputError(f"the model has no {key} calibration; run rtsim evaluate with --recalibrate",
@@ -207,7 +211,11 @@ def load_model(model_dir: str | Path, detector: str | None = None) -> DetectorMo
         m.eval()
     cal_path = model_dir / "calibration.json"
     if cal_path.is_file():
-        model.calibration = {k: bvae.Calibration.from_json(v) for k, v in json.loads(cal_path.read_text()).items()}
+        cal_cls = bvae.Calibration if found == "bvae" else optflow.Calibration
+        try:
+            model.calibration = {k: cal_cls.from_json(v) for k, v in json.loads(cal_path.read_text()).items()}
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise InputError(f"not a {found} calibration ({type(exc).__name__}: {exc})", file=cal_path) from None
     model.config = cfg
     model.model_dir = model_dir
     return model

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -153,8 +154,49 @@ def gaussian_kl(mu: np.ndarray, logvar: np.ndarray) -> float:
 
 
 def score(enc_h: tuple[np.ndarray, np.ndarray], enc_v: tuple[np.ndarray, np.ndarray]) -> float:
-    """of.score: KL of both encoders' latents, summed."""
+    """The paper's statistic: KL of both encoders' latents, summed."""
     return gaussian_kl(*enc_h) + gaussian_kl(*enc_v)
+
+
+@dataclass
+class Calibration:
+    """Sorted KLs of in-distribution calibration frames, for one precision."""
+    kl: np.ndarray
+
+    def to_json(self) -> dict:
+        return {"kl": [float(x) for x in self.kl]}
+
+    @classmethod
+    def from_json(cls, d: dict) -> Calibration:
+        return cls(kl=np.sort(np.asarray(d["kl"], float)))
+
+
+def two_sided_pvalue(kl_sorted: np.ndarray, kl: float) -> float:
+    """Conformal two-sided p-value of ``kl`` against the sorted calibration KLs:
+    min(1, 2 min(#cal <= kl + 1, #cal >= kl + 1) / (N + 1))."""
+    n = len(kl_sorted)
+    below = int(np.searchsorted(kl_sorted, kl, side="right"))
+    above = n - int(np.searchsorted(kl_sorted, kl, side="left"))
+    return min(1.0, 2.0 * (min(below, above) + 1) / (n + 1))
+
+
+class Scorer:
+    """The of.score stage: (encode_h, encode_v) outputs -> OOD score in [0, 1) (1 - two-sided p)."""
+
+    def __init__(self, cal: Calibration):
+        if len(cal.kl) == 0:
+            raise ValueError("an OF calibration needs at least one KL")
+        self.cal = cal
+        self.last_kl = float("nan")
+
+    def __call__(self, enc_h: tuple[np.ndarray, np.ndarray], enc_v: tuple[np.ndarray, np.ndarray]) -> float:
+        self.last_kl = score(enc_h, enc_v)
+        return 1.0 - two_sided_pvalue(self.cal.kl, self.last_kl)
+
+
+def placeholder_calibration() -> Calibration:
+    """For untrained (profiling-only) models: same work per frame, meaningless scores."""
+    return Calibration(kl=np.sort(np.random.default_rng(0).gamma(4.0, 8.0, 1000)))
 
 
 def train(pairs: Sequence[tuple], batches: Callable[[], Sequence[tuple[np.ndarray, np.ndarray]]], epochs: int,

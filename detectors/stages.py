@@ -51,12 +51,13 @@ def stages_for_model(model, precision: str = "f32", device: str = "cpu") -> list
     enc_h = model.runner("encoder_h", precision, device)
     enc_v = model.runner("encoder_v", precision, device)
     stacker = optflow.FlowStacker(genes["depth"], model.flow_scale)
+    scorer = optflow.Scorer(model.calibration_for(precision))
     return [
         Stage("of.preprocess", optflow.Preprocessor(genes), ("frame",), True),
         Stage("of.flow", stacker, ("of.preprocess",), True),
         Stage("of.encode_h", lambda flows: enc_h(flows[0]), ("of.flow",), True),
         Stage("of.encode_v", lambda flows: enc_v(flows[1]), ("of.flow",), True),
-        Stage("of.score", optflow.score, ("of.encode_h", "of.encode_v"), False),
+        Stage("of.score", scorer, ("of.encode_h", "of.encode_v"), False),
     ]
 
 

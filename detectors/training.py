@@ -129,8 +129,8 @@ def _segment_flows(frames: list[bytes], genes: dict) -> np.ndarray:
     return np.stack([f for f in flows if f is not None]).astype(np.float32)
 
 
-def train_of(genes: dict, bench: Benchmark, settings: TrainSettings, progress: Progress = _no_progress
-             ) -> DetectorModel:
+def train_of(genes: dict, bench: Benchmark, settings: TrainSettings, progress: Progress = _no_progress,
+             precisions: tuple[str, ...] = ("f32",)) -> DetectorModel:
     import torch
 
     genes = validate_genes("of", genes)
@@ -160,7 +160,46 @@ def train_of(genes: dict, bench: Benchmark, settings: TrainSettings, progress: P
     round_weights(model)
     model.config.update({"trained": True, "beta": beta, "n_latent": settings.n_latent or optflow.N_LATENT,
                          "flow_scale": scale, "train": _train_record(settings, bench, history)})
+    upd = progress("calibrate of", len(precisions))
+    for p in precisions:
+        model.calibration[p] = calibrate_of(model, bench, p)
+        upd(1)
     return model
+
+
+def calibrate_of(model: DetectorModel, bench: Benchmark, precision: str) -> optflow.Calibration:
+    """The KLs of every calibration frame with a full flow stack, through the real stages at
+    ``precision`` (the reference of the two-sided typicality test)."""
+    from detectors.stages import run_stages, stages_for_model
+
+    key = "f32" if precision == "f16" else precision
+    before = model.calibration.get(key)
+    model.calibration[key] = optflow.placeholder_calibration()   # the score stage needs one; KLs do not
+    kls = []
+    try:
+        for seg in bench.calibration:
+            stages = stages_for_model(model, precision)
+            scorer = stages[-1].fn
+            for i, f in enumerate(seg):
+                run_stages(stages, f)
+                if i >= model.genes["depth"]:
+                    kls.append(scorer.last_kl)
+    finally:
+        if before is None:
+            del model.calibration[key]
+        else:
+            model.calibration[key] = before
+    if not kls:
+        raise InputError("the benchmark has no calibration frames with a full flow stack", field="calibration")
+    return optflow.Calibration(np.sort(np.asarray(kls, float)))
+
+
+def calibrate(model: DetectorModel, bench: Benchmark, precision: str):
+    """Recalibrate ``model`` for ``precision`` (bvae: keeps the f32 latent choice when there is one)."""
+    if model.detector == "of":
+        return calibrate_of(model, bench, precision)
+    latents = model.calibration["f32"].latent if "f32" in model.calibration else None
+    return calibrate_bvae(model, bench, precision, latents=latents)
 
 
 def _train_record(settings: TrainSettings, bench: Benchmark, history: list[float]) -> dict:
@@ -172,9 +211,11 @@ def _train_record(settings: TrainSettings, bench: Benchmark, history: list[float
 
 # -------------------------------------------------------------------------------------- evaluation
 
-def episode_scores(model: DetectorModel, ep: Episode, precision: str, factor: str) -> np.ndarray:
+def episode_scores(model: DetectorModel, ep: Episode, precision: str, factor: str,
+                   raw_kl: list[float] | None = None) -> np.ndarray:
     """Per-frame scores of one episode through the real stages (state reset at its start).
-    OF: frames before the flow stack is full are left out."""
+    OF: frames before the flow stack is full are left out; ``raw_kl`` (when given) receives each
+    scored frame's KL, the paper's one-sided statistic."""
     from detectors.stages import run_stages, stages_for_model
 
     stages = stages_for_model(model, precision)
@@ -185,21 +226,29 @@ def episode_scores(model: DetectorModel, ep: Episode, precision: str, factor: st
             out.append(res["bvae.score"][factor])
         elif i >= model.genes["depth"]:
             out.append(res["of.score"])
+            if raw_kl is not None:
+                raw_kl.append(stages[-1].fn.last_kl)
     return np.asarray(out, float)
 
 
 def evaluate(model: DetectorModel, bench: Benchmark, precision: str = "f32",
              progress: Progress = _no_progress) -> dict:
-    """AUROC per OOD factor and their harmonic mean (``fitness``) on the benchmark's test set."""
+    """AUROC per OOD factor and their harmonic mean (``fitness``) on the benchmark's test set.
+    OF also reports ``auroc_kl``: the AUROC of the raw KL read one-sided (larger = OOD, the paper's
+    reading), beside the typicality score's."""
     upd = progress(f"evaluate {precision}", sum(len(v) for v in bench.test.values()))
     result: dict = {"auroc": {}}
+    raw: dict[str, dict[bool, list[float]]] = {}
     for factor, episodes in bench.test.items():
         scores = {True: [], False: []}
+        raw[factor] = {True: [], False: []}
         for ep in episodes:
-            scores[ep.ood].append(episode_scores(model, ep, precision, factor))
+            scores[ep.ood].append(episode_scores(model, ep, precision, factor, raw[factor][ep.ood]))
             upd(1)
         result["auroc"][factor] = auroc(np.concatenate(scores[False]), np.concatenate(scores[True]))
     result["fitness"] = harmonic_mean(result["auroc"].values())
+    if model.detector == "of":
+        result["auroc_kl"] = {f: auroc(np.asarray(r[False]), np.asarray(r[True])) for f, r in raw.items()}
     return result
 
 
@@ -215,11 +264,11 @@ def train_detector(detector: str, genes: dict, out_dir: Path, settings: TrainSet
     upd = progress("generate data", benchmark_steps(detector, settings.scenes))
     bench = cached_benchmark(detector, settings.frames_per_run, settings.seed, cache_dir, progress=upd,
                              scenes=settings.scenes, recordings=recordings)
+    precisions = ("f32", "qint8") if precision in ("f32", "f16", "qint8") else ("f32", precision)
     if detector == "bvae":
-        precisions = ("f32", "qint8") if precision in ("f32", "f16", "qint8") else ("f32", precision)
         model = train_bvae(genes, bench, settings, progress, precisions)
     else:
-        model = train_of(genes, bench, settings, progress)
+        model = train_of(genes, bench, settings, progress, precisions)
     model.config["precision"] = precision
     model.config["train"]["recordings"] = str(recordings) if recordings is not None else None
     return model, save_model(model, out_dir)

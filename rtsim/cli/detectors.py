@@ -138,7 +138,7 @@ def evaluate(detector, model_dir, precision, frames_per_run, seed, threads, data
 
     from detectors.datasets import benchmark_steps, cached_benchmark
     from detectors.model import load_model
-    from detectors.training import calibrate_bvae
+    from detectors.training import calibrate
     from detectors.training import evaluate as run_evaluate
 
     if threads:
@@ -153,11 +153,10 @@ def evaluate(detector, model_dir, precision, frames_per_run, seed, threads, data
                              _tqdm_progress("generate data", benchmark_steps(detector, scenes)), scenes,
                              recordings or (Path(tr["recordings"]) if tr.get("recordings") else None))
     key = "f32" if precision == "f16" else precision
-    if detector == "bvae" and key not in model.calibration:
+    if key not in model.calibration:
         click.echo(f"rtsim: no stored {key} calibration; recalibrating on the benchmark's calibration set",
                    err=True)
-        model.calibration[key] = calibrate_bvae(model, bench, precision,
-                                                latents=model.calibration["f32"].latent if "f32" in model.calibration else None)
+        model.calibration[key] = calibrate(model, bench, precision)
     result = run_evaluate(model, bench, precision, _tqdm_progress)
     out = {"detector": detector, "genes": model.genes, "precision": precision, **result}
     if as_json:
@@ -166,3 +165,6 @@ def evaluate(detector, model_dir, precision, frames_per_run, seed, threads, data
         for factor, value in result["auroc"].items():
             click.echo(f"AUROC {factor:<11} {value:.3f}")
         click.echo(f"fitness (harmonic mean) {result['fitness']:.3f}")
+        if "auroc_kl" in result:
+            kl = ", ".join(f"{f} {v:.3f}" for f, v in result["auroc_kl"].items())
+            click.echo(f"(raw KL read one-sided, larger = OOD: {kl})")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from rtsim.errors import InputError
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2   # 2: the OF score became the two-sided typicality test
 
 
 def genome_cache_key(detector: str, genes: dict, train: dict) -> str:

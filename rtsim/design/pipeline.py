@@ -304,7 +304,7 @@ class DesignRun:
             self.tracker.step("quantize", "quantization: on disk", n=2 * len(cands))
             return st.items
         self.stats.stages_run.append("quantize")
-        from detectors.training import calibrate_bvae, evaluate
+        from detectors.training import calibrate, evaluate
 
         for cand in cands:
             name = cand["name"]
@@ -318,14 +318,13 @@ class DesignRun:
                 t0 = time.perf_counter()
                 model = self._load(cand)
                 bench = self.bench()
-                if self.detector == "bvae" and prec == "qint8":
-                    model.calibration["qint8"] = calibrate_bvae(model, bench, "qint8",
-                                                                latents=model.calibration["f32"].latent)
+                if prec == "qint8":
+                    model.calibration["qint8"] = calibrate(model, bench, "qint8")
                 if prec == "f16":
                     use_emulated_f16(model)
                 res = evaluate(model, bench, prec)
                 row[prec] = {"auroc": res["auroc"], "fitness": res["fitness"]}
-                if self.detector == "bvae" and prec == "qint8":
+                if prec == "qint8":
                     row["qint8_calibration"] = model.calibration["qint8"].to_json()
                 st.put(name, row)
                 self.tracker.step("quantize", f"{name} {prec}: fitness {res['fitness']:.3f}",
@@ -361,7 +360,7 @@ class DesignRun:
 
         import torch
 
-        from detectors.bvae import Calibration
+        from detectors import bvae, optflow
         from detectors.stages import stages_for_model
         from rtsim.profiles import save_profile
         from rtsim.profiles.runner import profile_stages
@@ -377,9 +376,10 @@ class DesignRun:
                 self._torch_threads()
                 t0 = time.perf_counter()
                 model = self._load(cand)
-                if self.detector == "bvae" and prec == "qint8":
+                if prec == "qint8":
                     cal = quant.get(cand["name"], {}).get("qint8_calibration")
-                    model.calibration["qint8"] = (Calibration.from_json(cal) if cal
+                    cal_cls = bvae.Calibration if self.detector == "bvae" else optflow.Calibration
+                    model.calibration["qint8"] = (cal_cls.from_json(cal) if cal
                                                   else model.calibration["f32"])
                 stages = stages_for_model(model, prec)
                 run = profile_stages(stages, frames, n_frames=b.profile_frames, warmup=5,

@@ -22,7 +22,8 @@ def _elongation(mask: np.ndarray) -> float:
 
 
 def test_rain_adds_bright_vertical_streaks(frames):
-    out = augment_run(frames, np.random.default_rng(0), rain=0.003)
+    # a light in-distribution level, so that single streaks stay apart (at 0.003 they cover 40 %)
+    out = augment_run(frames, np.random.default_rng(0), rain=0.001)
     diff = out.astype(float) - frames.astype(float)
     assert diff.mean() > 1.0                              # brighter overall
     assert (diff < -1.0).mean() < 0.02                    # never darkens (beyond JPEG-free rounding)

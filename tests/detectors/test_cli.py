@@ -40,6 +40,21 @@ def test_train_then_evaluate_json(of_model, capsys):
     assert set(res["auroc"]) == {"rain", "snow"}
     assert 0.0 <= res["fitness"] <= 1.0
     assert res["precision"] == "f32"
+    assert set(res["auroc_kl"]) == {"rain", "snow"}       # the raw KL read one-sided, reported beside
+    cal = json.loads((model / "calibration.json").read_text())
+    assert set(cal) == {"f32", "qint8"}                     # training calibrated both precisions
+    assert cal["f32"]["kl"] == sorted(cal["f32"]["kl"]) and len(cal["f32"]["kl"]) > 10
+
+
+def test_corrupt_of_calibration_is_one_line(of_model, tmp_path, capsys):
+    import shutil
+
+    model, cache = of_model
+    bad = tmp_path / "m"
+    shutil.copytree(model, bad)
+    (bad / "calibration.json").write_text('{"f32": {"latent": 3}}')
+    code, out, err = _run(["evaluate", "--detector", "of", "--model", str(bad), "--data-cache", str(cache)], capsys)
+    assert code == 2 and "calibration.json" in err and "not a of calibration" in err
 
 
 def test_evaluate_with_the_wrong_detector_is_one_line(of_model, capsys):

@@ -66,3 +66,34 @@ def test_auroc_and_harmonic_mean():
     assert auroc([0, 1], [0, 1]) == 0.5
     assert harmonic_mean([0.5, 1.0]) == pytest.approx(2 / 3)
     assert harmonic_mean([0.0, 1.0]) == 0.0
+
+
+def test_two_sided_pvalue_by_hand():
+    from detectors.optflow import two_sided_pvalue
+
+    cal = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])      # N = 9
+    # 3.5: 3 calibration KLs at or below, 6 at or above -> 2 * (3 + 1) / 10
+    assert two_sided_pvalue(cal, 3.5) == pytest.approx(0.8)
+    # below every calibration KL: 2 * (0 + 1) / 10; above every one: the same
+    assert two_sided_pvalue(cal, 0.1) == pytest.approx(0.2)
+    assert two_sided_pvalue(cal, 50.0) == pytest.approx(0.2)
+    # the median: capped at 1
+    assert two_sided_pvalue(cal, 5.0) == pytest.approx(1.0)
+
+
+def test_of_scorer_flags_both_tails():
+    from detectors.optflow import Calibration, Scorer, gaussian_kl
+
+    rng = np.random.default_rng(0)
+    cal = Calibration(np.sort(rng.normal(30.0, 3.0, 500)))
+    scorer = Scorer(cal)
+
+    def enc(mu):                       # one encoder's (mu, logvar) whose KL is mu^2 / 2
+        return np.array([[mu]]), np.array([[0.0]])
+
+    typical = scorer(enc(np.sqrt(60.0)), enc(0.0))       # KL 30, the calibration median
+    assert scorer.last_kl == pytest.approx(gaussian_kl(*enc(np.sqrt(60.0)))) == pytest.approx(30.0)
+    low = scorer(enc(np.sqrt(10.0)), enc(0.0))      # KL 5: nearer the prior than any calibration frame
+    high = scorer(enc(np.sqrt(100.0)), enc(0.0))    # KL 50: further than any
+    assert typical < 0.5 < low and high > 0.5
+    assert low == pytest.approx(high)
