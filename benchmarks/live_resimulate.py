@@ -154,7 +154,8 @@ def verdict(rows: list[dict]) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--live", type=Path, default=ROOT / "benchmarks" / "results" / "live-validation.json")
+    ap.add_argument("--live", type=Path, default=ROOT / "benchmarks" / "results" / "live-validation-quiet1.json",
+                    help="the live study to compare with (default: the first quiet study, the one the docs quote)")
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
     args = ap.parse_args()
     raw = args.live.read_bytes()
