@@ -85,7 +85,7 @@ def test_cfs_gives_the_stored_numbers():
 
     stored = json.loads((ROOT / "benchmarks" / "results" / "live-resimulate.json").read_text())
     row = next(r for r in stored["rows"] if (r["detector"], r["graph"]) == ("of", "chain-mt-pinned"))
-    study = json.loads((ROOT / "benchmarks" / "results" / "live-validation.json").read_text())
+    study = json.loads((ROOT / "benchmarks" / "results" / "live-validation-quiet1.json").read_text())
     entry = next(e for e in study["results"] if (e["detector"], e["graph"]) == ("of", "chain-mt-pinned"))
     got = resimulate(entry, {"runqueues": "per_core", "wakeup": "cfs"}, ("above",))
     assert got["above"] == row["per_core"]["above"]
