@@ -208,7 +208,8 @@ class CpuScheduler:
         else:
             self.waiting.append(job)
 
-    def _start(self, job: Job, core: int, slice_end: float = math.inf) -> None:
+    def _begin(self, job: Job, core: int) -> int:
+        """Put ``job`` on ``core`` now and schedule its end; returns the time."""
         now = self.env.now
         job.core = core
         job.started_at = now
@@ -218,6 +219,10 @@ class CpuScheduler:
         job.thread.last_core = core
         if job.remaining != math.inf:
             self._schedule(job, now + job.remaining)
+        return now
+
+    def _start(self, job: Job, core: int, slice_end: float = math.inf) -> None:
+        now = self._begin(job, core)
         if job.thread.rank == 0 and any(self._may_run(w, core) for w in self.waiting):
             self._arm_slice(job, slice_end if now < slice_end < math.inf else now + self.quantum_ns)
 
@@ -460,16 +465,8 @@ class PerCoreScheduler(CpuScheduler):
     # -- running --------------------------------------------------------------------------------
 
     def _start(self, job: Job, core: int, slice_end: float = math.inf) -> None:
-        now = self.env.now
-        job.core = core
         job.queue = -1
-        job.started_at = now
-        job.version += 1
-        job.slice_end = math.inf
-        self.running[core] = job
-        job.thread.last_core = core
-        if job.remaining != math.inf:
-            self._schedule(job, now + job.remaining)
+        now = self._begin(job, core)
         if self.eevdf:
             if job.thread.rank == 0:
                 th = job.thread

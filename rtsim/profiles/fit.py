@@ -51,18 +51,37 @@ class Candidate:
 class FitResult:
     """The best candidate (lowest AIC) and every candidate that could be fitted."""
 
-    dist: str
-    params: dict[str, float]
-    loglik: float
-    aic: float
-    ks_stat: float
-    ks_pvalue: float
+    dist: str                     # the best candidate's family; its numbers are read from ``candidates``
     n: int
     candidates: dict[str, Candidate] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)
 
+    @property
+    def best(self) -> Candidate:
+        return self.candidates[self.dist]
+
+    @property
+    def params(self) -> dict[str, float]:
+        return self.best.params
+
+    @property
+    def loglik(self) -> float:
+        return self.best.loglik
+
+    @property
+    def aic(self) -> float:
+        return self.best.aic
+
+    @property
+    def ks_stat(self) -> float:
+        return self.best.ks_stat
+
+    @property
+    def ks_pvalue(self) -> float:
+        return self.best.ks_pvalue
+
     def time_model(self) -> TimeModel:
-        return _MODELS[self.dist](**self.params)
+        return self.best.time_model()
 
     def as_dict(self) -> dict:
         return {
@@ -215,6 +234,4 @@ def fit_best(samples_ms, *, candidates: tuple[str, ...] = CANDIDATES, field: str
     if not fitted:
         raise InputError(f"no candidate could be fitted: {failed}", field=field)
     best = min(fitted.values(), key=lambda c: c.aic)
-    return FitResult(dist=best.dist, params=best.params, loglik=best.loglik, aic=best.aic,
-                     ks_stat=best.ks_stat, ks_pvalue=best.ks_pvalue, n=int(x.size),
-                     candidates=fitted, failed=failed)
+    return FitResult(dist=best.dist, n=int(x.size), candidates=fitted, failed=failed)
