@@ -51,6 +51,14 @@ class Transport(_Strict):
     serialize: dict[str, LinearCost] = Field(default_factory=dict)
     # CPU on the taking thread before the callback body runs.
     deserialize: dict[str, LinearCost] = Field(default_factory=dict)
+    #: CPU on the subscribing process's receive thread per inter-process message (the middleware's
+    #: receive thread: copy out of the kernel, decode, hand to the executor). None: delivery is a
+    #: pure delay of ``inter_process``. Set: the delay is ``inter_process`` less this CPU work, which
+    #: then runs on a receive thread of the subscribing process and competes for its cores.
+    receive: LinearCost | None = None
+    #: the receive thread holds the interpreter lock of an rclpy process (true for rtsim's own live
+    #: runner, whose receiver is Python; false for a DDS implementation's native threads)
+    receive_gil: bool = False
 
     def serialize_us(self, runtime: str, payload: str, nbytes: int) -> float:
         return self._lookup(self.serialize, runtime, payload).us(nbytes)
@@ -113,7 +121,10 @@ class Memory(_Strict):
 
 class Scheduler(_Strict):
     quantum_ms: float = Field(3.0, gt=0, description="CFS time slice when threads share a core")
-    wakeup_granularity_ms: float = Field(1.0, ge=0)
+    wakeup_granularity_ms: float = Field(
+        1.0, ge=0, description="cfs: a waking thread preempts the running one if that one's virtual runtime is ahead "
+                               "of it by more than this; 0 = unless the waking thread has run more (what rtsim "
+                               "calibrate measures on Linux >= 6.6: a thread woken onto a busy core runs at once)")
     sleeper_credit_ms: float | None = Field(
         None, ge=0, description="how far below the least virtual runtime a waking thread is placed; None = "
                                 "quantum_ms (classic CFS); 0 for EEVDF kernels (6.6+), which keep no sleeper credit")

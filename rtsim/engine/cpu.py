@@ -6,7 +6,8 @@ Each core runs at most one job (a burst of CPU work of one thread) at a time. Th
   a thread that shares a core with waiters runs for at most one quantum, then yields to the waiter
   with the least virtual runtime. A waking thread gets a small bonus (as CFS places sleepers at
   ``min_vruntime - latency/2``) and preempts a running one whose virtual runtime is ahead of it by
-  more than the wake-up granularity.
+  more than the wake-up granularity (granularity 0: unless the waking thread has run more, as
+  measured on Linux 6.6+, where a thread woken onto a busy core runs at once).
 - ``fifo`` (SCHED_FIFO under PREEMPT_RT): fixed priorities 1-99, above every ``other`` thread. A
   higher priority preempts a lower one at once; equal priorities run to completion in FIFO order.
 
@@ -190,9 +191,16 @@ class CpuScheduler:
         if not cfs:
             return None
         ahead = max(cfs, key=lambda j: self._vruntime_now(j))
-        if self._vruntime_now(ahead) - th.vruntime > self.wakeup_granularity_ns:
+        if self._wakeup_preempts(self._vruntime_now(ahead) - th.vruntime):
             return ahead
         return None
+
+    def _wakeup_preempts(self, lead_ns: int) -> bool:
+        """Whether a waking thread preempts a running one whose virtual runtime is ``lead_ns`` ahead of
+        it: by more than the granularity (CFS's check_preempt_wakeup), or, at granularity 0, unless the
+        waking thread has run more."""
+        gran = self.wakeup_granularity_ns
+        return lead_ns > gran or (gran == 0 and lead_ns >= 0)
 
     def _vruntime_now(self, job: Job) -> int:
         return job.thread.vruntime + (self.env.now - job.started_at)
@@ -411,7 +419,7 @@ class PerCoreScheduler(CpuScheduler):
         self._place(th, core)
         cur = self.running[core]  # None: reserved for a thread going on in this instant
         if cur is not None and cur.thread.rank == 0 and \
-                self._vruntime_now(cur) - th.vruntime > self.wakeup_granularity_ns:
+                self._wakeup_preempts(self._vruntime_now(cur) - th.vruntime):
             self._stop(cur)
             self._requeue(cur, core)
             self._start(job, core)

@@ -115,6 +115,10 @@ class ProcessRt:
     callbacks: list[CallbackRt] = field(default_factory=list)
     threads: list[SimThread] = field(default_factory=list)
     executor: object = None
+    #: the middleware receive thread and its inbox (built when ``transport.receive`` is set and the
+    #: process subscribes to a topic from elsewhere)
+    receiver: SimThread | None = None
+    inbox: simpy.Store | None = None
 
     @property
     def name(self) -> str:
@@ -190,6 +194,8 @@ class Simulation:
 
         for proc in self.processes:
             proc.executor = make_executor(self, proc)
+        if self.platform.transport.receive is not None:
+            self._start_receivers()
         for src in scenario.sources:
             self.env.process(self._source(src))
         self.background_threads = self._start_background()
@@ -371,8 +377,10 @@ class Simulation:
             k += 1
 
     def publish_message(self, topic: str, nbytes: int, payload: str, publisher: str, origins: dict,
-                        proc: ProcessRt | None) -> Message:
-        """Create a message and deliver it to every subscription (after the transport latency)."""
+                        proc: ProcessRt | None, sending: simpy.Event | None = None) -> Message:
+        """Create a message and deliver it to every subscription (after the transport latency).
+        ``sending``: the receive threads were woken when the send began (:meth:`_begin_send`); they
+        get the message now."""
         now = self.env.now
         if topic in self.chain_topics:
             origins = dict(origins)
@@ -383,8 +391,12 @@ class Simulation:
         msg = Message(msg_id, topic, now, nbytes, payload, publisher, origins)
         self.records.publishes.append((topic, msg_id, publisher, now, nbytes))
         transport = self.platform.transport
+        received: dict[int, list[CallbackRt]] = {}  # subscribing process -> its subscriptions
         for sub in self.subs_by_topic.get(topic, ()):
             intra = proc is not None and sub.process is proc and proc.spec.intra_process
+            if not intra and transport.receive is not None:
+                received.setdefault(sub.process.index, []).append(sub)
+                continue
             cost = transport.intra_process if intra else transport.inter_process
             latency = ms_to_ns(cost.us(nbytes) / 1000.0)
             if latency <= 0:
@@ -392,7 +404,76 @@ class Simulation:
             else:
                 ev = self.env.timeout(latency)
                 ev.callbacks.append(lambda _e, s=sub, m=msg, mw=not intra: self._deliver(s, m, mw))
+        if sending is not None:
+            sending.succeed(msg)
+        elif received:
+            work, rest = self._receive_cost(nbytes)
+            for subs in received.values():
+                subs[0].process.inbox.put((msg, subs, work, rest))
         return msg
+
+    def _receive_cost(self, nbytes: int) -> tuple[int, int]:
+        """(receive CPU ns, the rest of the inter-process latency ns) of one message."""
+        transport = self.platform.transport
+        work = ms_to_ns(transport.receive.us(nbytes) / 1000.0)
+        return work, max(0, ms_to_ns(transport.inter_process.us(nbytes) / 1000.0) - work)
+
+    def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt) -> simpy.Event | None:
+        """With receive threads: a send to another process wakes its receive thread as the send
+        begins (the reader of a socket or pipe is woken by the first bytes and copies while the
+        writer writes), so the receive work competes with the sender's serialisation. Returns the
+        event the message is handed over by, None if no receive thread takes it."""
+        if self.platform.transport.receive is None:
+            return None
+        targets: dict[int, list[CallbackRt]] = {}
+        for sub in self.subs_by_topic.get(topic, ()):
+            if not (sub.process is proc and proc.spec.intra_process):
+                targets.setdefault(sub.process.index, []).append(sub)
+        if not targets:
+            return None
+        sending = self.env.event()
+        work, rest = self._receive_cost(nbytes)
+        for subs in targets.values():
+            subs[0].process.inbox.put((sending, subs, work, rest))
+        return sending
+
+    def _start_receivers(self) -> None:
+        """A receive thread for every process that subscribes to a topic some other process or a
+        source publishes (``transport.receive``)."""
+        outside: dict[str, set[str]] = {}  # topic -> publishers ("" for a source)
+        for src in self.scenario.sources:
+            outside.setdefault(src.topic, set()).add("")
+        for proc in self.processes:
+            for cb in proc.callbacks:
+                for topic, _n, _p in cb.publishes:
+                    outside.setdefault(topic, set()).add(proc.name)
+        for proc in self.processes:
+            topics = {cb.topic for cb in proc.callbacks if cb.topic is not None}
+            if any(outside.get(t, set()) - ({proc.name} if proc.spec.intra_process else set()) for t in topics):
+                proc.inbox = simpy.Store(self.env)
+                proc.receiver = self.new_thread(proc, "receive")
+                self.env.process(self._receive_loop(proc))
+
+    def _receive_loop(self, proc: ProcessRt):
+        """One message at a time: the receive thread wakes when the message's send begins (a write to
+        a socket or pipe wakes its reader at once), does the receive CPU work, and the message
+        reaches the process's subscriptions of the topic once it is sent and the rest of the
+        calibrated latency has passed."""
+        gil = self.platform.transport.receive_gil and proc.rclpy
+        while True:
+            msg, subs, work, rest = yield proc.inbox.get()
+            yield from self.cpu_work(proc.receiver, proc, work, gil, "receive")
+            if isinstance(msg, simpy.Event):  # woken as the send began: the message once it is sent
+                msg = yield msg
+            if rest <= 0:
+                self._deliver_received(msg, subs)
+            else:
+                ev = self.env.timeout(rest)
+                ev.callbacks.append(lambda _e, m=msg, ss=subs: self._deliver_received(m, ss))
+
+    def _deliver_received(self, msg: Message, subs: list[CallbackRt]) -> None:
+        for sub in subs:
+            self._deliver(sub, msg, True)
 
     def needs_middleware(self, topic: str, proc: ProcessRt) -> bool:
         return any(not (s.process is proc and proc.spec.intra_process) for s in self.subs_by_topic.get(topic, ()))
@@ -484,11 +565,13 @@ class Simulation:
             yield from self.cpu_work(thread, proc, pre, pre_gil, cb.key)
         origins = msg.origins if msg is not None else {}
         for topic, nbytes, payload in cb.publishes:
+            sending = None
             if self.needs_middleware(topic, proc):
                 ser = ms_to_ns(transport.serialize_us(proc.spec.runtime, payload, nbytes) / 1000.0)
                 if ser:
+                    sending = self._begin_send(topic, nbytes, proc)
                     yield from self.cpu_work(thread, proc, ser, proc.rclpy, cb.key)
-            self.publish_message(topic, nbytes, payload, cb.key, origins, proc)
+            self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending)
         end = env.now
         self.records.callbacks.append((proc.name, cb.node, cb.name, cb.key, thread.name, cb.trigger, ready_ns,
                                        start, end, thread.cpu_ns - cpu0, msg.msg_id if msg is not None else -1))
