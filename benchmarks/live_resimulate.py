@@ -8,7 +8,10 @@ with Linux's per-core runqueues (``runqueues: per_core`` and the kernel's defaul
 balance interval). Compares both with the live numbers: the onset (output rate at the 1.3x point) and
 the mean and p95 end-to-end latency at the 0.6x (below) and 0.9x (near) points. A third model adds
 EEVDF's wake-up and slice rules to the per-core runqueues (``wakeup: eevdf``, kernel defaults); its
-table sets it beside per_core with CFS's rules.
+table sets it beside per_core with CFS's rules. These three are the earlier models (inter-process
+delivery a pure delay, the default wake-up granularity). A fourth, "calibrated", is the platform file
+as ``rtsim calibrate`` writes it now: per-core runqueues, a receive thread per subscribing process
+(``transport.receive``) and the measured wake-up preemption (``wakeup_granularity_ms: 0``).
 
 A second table is a diagnostic, not a model: the onset if a waking thread always preempted the
 running one unless it had run more (the scheduler's wake-up granularity set below zero, which no
@@ -36,12 +39,20 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.live_validation import point_stats, rel, scenario  # noqa: E402
 from rtsim.engine import Simulation  # noqa: E402
 
-#: the models compared; everything else comes from the platform file
-MODELS = {"global": {"runqueues": "global"}, "per_core": {"runqueues": "per_core"},
-          "per_core eevdf": {"runqueues": "per_core", "wakeup": "eevdf"}}
-#: diagnostics: (scheduler fields, a waking thread preempts at once)
-DIAGNOSTICS = {"global, wake-up preempts": ({"runqueues": "global"}, True),
-               "per_core, wake-up preempts": ({"runqueues": "per_core"}, True)}
+#: the models compared, as overrides of the platform file's scheduler and transport sections
+#: (everything else comes from the file). The first three are the earlier models: no receive thread
+#: (delivery a pure delay) and the default wake-up granularity; "calibrated" is the file as
+#: ``rtsim calibrate`` wrote it (per_core, a receive thread per process, the measured wake-up
+#: preemption).
+EARLIER = {"wakeup_granularity_ms": 1.0}
+NO_RECEIVE = {"receive": None}
+MODELS = {"global": ({"runqueues": "global", **EARLIER}, NO_RECEIVE),
+          "per_core": ({"runqueues": "per_core", **EARLIER}, NO_RECEIVE),
+          "per_core eevdf": ({"runqueues": "per_core", "wakeup": "eevdf", **EARLIER}, NO_RECEIVE),
+          "calibrated": ({}, {})}
+#: diagnostics: (scheduler fields, transport fields, a waking thread preempts at once)
+DIAGNOSTICS = {"global, wake-up preempts": ({"runqueues": "global", **EARLIER}, NO_RECEIVE, True),
+               "per_core, wake-up preempts": ({"runqueues": "per_core", **EARLIER}, NO_RECEIVE, True)}
 POINTS = ("below", "near", "above")
 KEYS = ("mean_ms", "p95_ms", "output_hz", "ours_cpu", "exec_mean_ms")
 
@@ -57,14 +68,17 @@ def sim_point(sc, preempt_at_once: bool = False) -> dict:
     return out
 
 
-def resimulate(entry: dict, scheduler: dict, points=POINTS, preempt_at_once: bool = False) -> dict:
-    """The study's simulated numbers for one configuration under ``scheduler``: per point, the mean
-    over the live repeats of a simulation with that repeat's measured background."""
+def resimulate(entry: dict, scheduler: dict, points=POINTS, preempt_at_once: bool = False,
+               transport: dict | None = None) -> dict:
+    """The study's simulated numbers for one configuration under ``scheduler`` (and ``transport``)
+    overrides: per point, the mean over the live repeats of a simulation with that repeat's measured
+    background."""
     out = {}
     for label in points:
         p = entry["points"][label]
         runs = [sim_point(scenario(entry["detector"], entry["graph"], entry["cores"], p["rate_hz"],
-                                   v.get("background"), scheduler=scheduler), preempt_at_once) for v in p["live"]]
+                                   v.get("background"), scheduler=scheduler, transport=transport), preempt_at_once)
+                for v in p["live"]]
         out[label] = {k: float(np.mean([r[k] for r in runs])) for k in KEYS}
     return out
 
@@ -139,6 +153,33 @@ def eevdf_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+def calibrated_table(rows: list[dict]) -> list[str]:
+    lines = ["| configuration | onset live Hz | per_core Hz | error | calibrated Hz | error | "
+             "busy at 1.3x live / per_core / calibrated | below mean err per_core / calibrated | "
+             "below p95 err per_core / calibrated | near mean err per_core / calibrated | "
+             "near p95 err per_core / calibrated |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lv, c, k = r["live"], r["per_core"], r["calibrated"]
+        busy = "-" if lv["above"]["ours_cpu"] is None else f"{lv['above']['ours_cpu']:.2f}"
+        lines.append(
+            f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
+            f"{c['above']['output_hz']:.1f} | {_pct(rel(c['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{k['above']['output_hz']:.1f} | {_pct(rel(k['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{busy} / {c['above']['ours_cpu']:.2f} / {k['above']['ours_cpu']:.2f} | " +
+            " | ".join(f"{_pct(rel(c[p][key], lv[p][key]))} / {_pct(rel(k[p][key], lv[p][key]))}"
+                       for p in ("below", "near") for key in ("mean_ms", "p95_ms")) + " |")
+    return lines
+
+
+def platform_snapshot() -> dict:
+    """The platform file the simulations started from (so that a stored re-simulation can be redone)."""
+    from benchmarks.live_validation import PLATFORM
+    from rtsim.platform import load_platform
+
+    return load_platform(PLATFORM).model_dump(mode="json")
+
+
 def verdict(rows: list[dict]) -> list[str]:
     lines = []
     for model in MODELS:
@@ -164,25 +205,27 @@ def main() -> None:
     for entry in study["results"]:
         row = {"detector": entry["detector"], "graph": entry["graph"], "cores": entry["cores"],
                "live": live_numbers(entry)}
-        for model, sched in MODELS.items():
-            row[model] = resimulate(entry, sched)
-        row["diagnostics"] = {n: resimulate(entry, sched, ("above",), at_once)
-                              for n, (sched, at_once) in DIAGNOSTICS.items()}
+        for model, (sched, tr) in MODELS.items():
+            row[model] = resimulate(entry, sched, transport=tr)
+        row["diagnostics"] = {n: resimulate(entry, sched, ("above",), at_once, transport=tr)
+                              for n, (sched, tr, at_once) in DIAGNOSTICS.items()}
         rows.append(row)
         print(f"{entry['detector']} {entry['graph']} {entry['cores']}c: onset live {row['live']['above']['output_hz']:.1f}"
-              f" global {row['global']['above']['output_hz']:.1f} per_core {row['per_core']['above']['output_hz']:.1f}"
-              f" per_core eevdf {row['per_core eevdf']['above']['output_hz']:.1f}",
-              file=sys.stderr, flush=True)
+              + "".join(f" {m} {row[m]['above']['output_hz']:.1f}" for m in MODELS), file=sys.stderr, flush=True)
     lines = [f"Live numbers: {args.live.name} (sha256 {hashlib.sha256(raw).hexdigest()[:12]}, live run load average "
              f"{study.get('load_before', float('nan')):.2f} / {study.get('load_after', float('nan')):.2f}).", "",
-             *table(rows), "", "EEVDF wake-up (per_core):", "", *eevdf_table(rows), "", *verdict(rows), "",
+             *table(rows), "", "EEVDF wake-up (per_core):", "", *eevdf_table(rows), "",
+             "Calibrated (the platform file: per_core, receive threads, measured wake-up preemption):", "",
+             *calibrated_table(rows), "", *verdict(rows), "",
              "Diagnostic (not a model):", "", *diagnostic_table(rows)]
     print("\n".join(lines))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"live_file": args.live.name, "sha256": hashlib.sha256(raw).hexdigest(),
-                                         "models": MODELS, "diagnostics": {n: {"scheduler": s, "preempt_at_once": a}
-                                                                           for n, (s, a) in DIAGNOSTICS.items()},
+                                         "platform": platform_snapshot(),
+                                         "models": {m: {"scheduler": s, "transport": t} for m, (s, t) in MODELS.items()},
+                                         "diagnostics": {n: {"scheduler": s, "transport": t, "preempt_at_once": a}
+                                                         for n, (s, t, a) in DIAGNOSTICS.items()},
                                          "rows": rows}, indent=1))
         print(f"wrote {args.json}", file=sys.stderr)
 

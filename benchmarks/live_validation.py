@@ -56,10 +56,11 @@ def _seg(name, ms, gil):
 
 
 def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: float | None = None,
-             scheduler: dict | None = None) -> Scenario:
+             scheduler: dict | None = None, transport: dict | None = None) -> Scenario:
     """One study configuration; graph ``chain-mt-pinned`` is Chain-MT with its last processes pinned
     to distinct cores (the preprocessing one left free). ``scheduler`` overrides fields of the
-    platform's ``scheduler`` section (``{"runqueues": "per_core"}``)."""
+    platform's ``scheduler`` section (``{"runqueues": "per_core"}``), ``transport`` those of its
+    ``transport`` section."""
     stages = STAGES_MS[detector]
     pinned = graph == "chain-mt-pinned"
     graph = "chain-mt" if pinned else graph
@@ -69,6 +70,8 @@ def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: 
         plat["background"] = {"threads_per_core": background}
     if scheduler:
         plat["scheduler"] = dict(scheduler)
+    if transport:
+        plat["transport"] = dict(transport)
     base = {"name": f"{detector}-{graph}-{cores}c", "platform": plat,
             "run": {"duration_s": DURATION_S, "warmup_s": WARMUP_S, "seed": SEED},
             "sources": [{"name": "camera", "topic": "/image", "rate_hz": rate_hz, "bytes": FRAME_BYTES}],
@@ -237,7 +240,12 @@ def write_report(study: dict, out_md: Path, cmd: str) -> None:
              f"Produced by `{cmd}` in {study['wall_s'] / 60:.1f} min on `{study['host']}` "
              f"({study['cpu']}), load average before/after {study['load_before']:.2f} / {study['load_after']:.2f} "
              f"(2 cores shared with other developers). Platform `{PLATFORM}` "
-             "(profiles/platforms/x86-dev-live.yaml, from `rtsim calibrate`). Live runs at nice "
+             "(profiles/platforms/x86-dev-live.yaml, from `rtsim calibrate`"
+             + (", run just before the study" if study.get("calibrated_first") else "") + "; scheduler "
+             + ", ".join(f"{k} {v}" for k, v in (study.get("platform") or {}).get("scheduler", {}).items()
+                         if k in ("runqueues", "wakeup", "wakeup_granularity_ms"))
+             + ("; a receive thread per subscribing process" if ((study.get("platform") or {}).get("transport") or {}).get("receive") else "")
+             + "). Live runs at nice "
              f"{NICE} (so that other users' CPU-bound programs barely reach them; the background probe, "
              "at the same niceness, measures what does and the simulation includes it). Each live point ran "
              f"{DURATION_S:g} s ({WARMUP_S:g} s warm-up trimmed), {REPEATS} times; the simulation uses the same "
@@ -316,6 +324,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="one configuration (bvae mono-st, 1 core)")
     ap.add_argument("--only", default=None, help="detector:graph:cores, comma separated")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "live-validation.md")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="first run rtsim calibrate on the study's cores (at the study's niceness) and merge it into "
+                         f"profiles/platforms/{PLATFORM}.yaml, so that the simulations use this hour's costs")
     args = ap.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     import socket
@@ -331,12 +342,24 @@ def main() -> None:
         configs = [(d, g, c) for c in (1, 2) for d in ("bvae", "of") for g in ("mono-st", "mono-mt", "chain-mt")]
         configs += [("bvae", "chain-mt-pinned", 2), ("of", "chain-mt-pinned", 2)]
     configs = [c for c in configs if c[2] <= len(cores_avail)]
+    calibration = None
+    if args.calibrate:
+        from rtsim.live.calibrate import calibrate_host, merge_into_platform_file, write_calibration
+
+        calibration = calibrate_host(cores_avail[:2], nice=NICE, progress=lambda s: print(f"calibrate: {s}", flush=True))
+        cal_path = write_calibration(calibration, ROOT / "profiles" / "measurements" / "x86-dev-calibration.json")
+        plat_path = merge_into_platform_file(calibration, ROOT / "profiles" / "platforms" / f"{PLATFORM}.yaml")
+        print(f"wrote {cal_path} and merged it into {plat_path}", flush=True)
+    from rtsim.platform import load_platform
+
+    platform_used = load_platform(PLATFORM).model_dump(mode="json")
     load0 = os.getloadavg()[0]
     study = run_study(configs, cores_avail)
     study.update({"host": socket.gethostname(), "cpu": _cpu_model(), "load_before": load0,
-                  "load_after": os.getloadavg()[0], "configs": configs})
-    cmd = "python benchmarks/live_validation.py" + (" --quick" if args.quick else "") + \
-        (f" --only {args.only}" if args.only else "")
+                  "load_after": os.getloadavg()[0], "configs": configs, "platform": platform_used,
+                  "calibrated_first": calibration is not None})
+    cmd = "python benchmarks/live_validation.py" + (" --calibrate" if args.calibrate else "") + \
+        (" --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "")
     results_dir = ROOT / "benchmarks" / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
     (results_dir / (args.out.stem + ".json")).write_text(json.dumps(study, indent=1))

@@ -8,6 +8,9 @@ What is measured (each a median over repetitions, pinned to the given cores):
   subscriber's receiver thread, through the live transport (``rtsim.live.transport``), at sizes from
   64 B to 1 MiB, fitted as ``fixed_us + per_kib_us * KiB``; ``transport.serialize``: the publishing
   thread's CPU time for the send, fitted the same way (the simulator charges it to the callback);
+  ``transport.receive``: the subscribing process's receiver thread's CPU time per message, fitted the
+  same way (the simulator runs it on a receive thread of the subscriber, so that under load a
+  delivery waits for a core as the live one does);
 - ``transport.intra_process``: the direct hand-over inside one process;
 - executor costs: a real live run of one single-threaded executor with four zero-work subscriptions
   on one topic; from its trace, the gap between two callbacks of one window is the dispatch cost and
@@ -15,7 +18,9 @@ What is measured (each a median over repetitions, pinned to the given cores):
   (``*_wait_us``, ``*_dispatch_us``; the live executors are Python for both client libraries, so the
   rclcpp and rclpy costs are the same numbers);
 - ``scheduler.quantum_ms``: how long a CPU-bound thread runs before the kernel switches to another
-  one that shares its core (two spinning processes pinned to one core).
+  one that shares its core (two spinning processes pinned to one core);
+- ``scheduler.wakeup_granularity_ms``: whether a thread woken onto a core busy with a CPU-bound one
+  runs at once (a sleeper's lateness past its timer next to a spinner); if it does, 0.
 
 The result is a JSON document (``profiles/measurements/x86-dev-calibration.json``) with the
 numbers, the raw medians and the conditions (host, cores, load average); :func:`merge_calibration`
@@ -86,24 +91,27 @@ def _ipc_child(conn_in, conn_back, cores, n):
     os.sched_setaffinity(0, cores)
     from rtsim.live.transport import receive_loop
 
-    got = []
+    got, cpu = [], []
 
     def deliver(msg, now):
         got.append(now - msg.publish_ns)
+        cpu.append(time.thread_time_ns())
         if len(got) >= n:
             stop.set()
 
     stop = threading.Event()
     receive_loop([conn_in], deliver, stop)
-    conn_back.send(got)
+    # the receiver thread's CPU time from one delivery to the next: one wait, read and hand-over
+    conn_back.send((got, np.diff(cpu).tolist()))
 
 
 def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60) -> dict:
-    """One-way latency (us) and the sender's CPU time (us) per message size, through the live pipes."""
+    """One-way latency (us), the sender's CPU time (us) and the receiver thread's CPU time (us) per
+    message size, through the live pipes."""
     from rtsim.live.transport import LiveMessage, Outbox
 
     ctx = mp.get_context("fork")
-    out = {"sizes": sizes, "latency_us": [], "send_cpu_us": []}
+    out = {"sizes": sizes, "latency_us": [], "send_cpu_us": [], "receive_cpu_us": []}
     old = os.sched_getaffinity(0)
     os.sched_setaffinity(0, cores)
     try:
@@ -120,10 +128,11 @@ def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60) -
                 c0 = time.thread_time_ns()
                 outbox.send(0, LiveMessage(k, "/cal", time.monotonic_ns(), size, "cal", {}, payload))
                 cpu.append(time.thread_time_ns() - c0)
-            lat = back_r.recv()
+            lat, rx_cpu = back_r.recv()
             p.join(5)
             out["latency_us"].append(float(np.median(lat)) / 1000.0)
             out["send_cpu_us"].append(float(np.median(cpu)) / 1000.0)
+            out["receive_cpu_us"].append(float(np.median(rx_cpu)) / 1000.0)
     finally:
         os.sched_setaffinity(0, old)
     return out
@@ -205,6 +214,38 @@ def measure_quantum(core: int, seconds: float = 1.0) -> float:
     return float(np.median(runs)) / 1e6 if runs else 3.0
 
 
+def _sleeper(core: int, sleep_s: float, n: int, q) -> None:
+    os.sched_setaffinity(0, [core])
+    late = []
+    for _ in range(n):
+        target = time.monotonic_ns() + int(sleep_s * 1e9)
+        time.sleep(sleep_s)
+        late.append(time.monotonic_ns() - target)
+    q.put(late)
+
+
+def measure_wakeup_preemption(core: int, n: int = 200, sleep_ms: float = 5.0) -> dict:
+    """Does a thread woken onto a busy core run at once? A process sleeps ``sleep_ms`` ``n`` times on
+    ``core`` while a CPU-bound process spins there; its lateness past each timer is the wake-up
+    latency if it preempts the spinner, and about half a time slice if it waits for the slice to
+    end. Returns the median lateness (us) and the fraction of wake-ups later than 1 ms."""
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    seconds = n * (sleep_ms + 0.5) / 1000.0 + 2.0
+    spin = ctx.Process(target=_spinner, args=([core], seconds, ctx.Queue()))
+    spin.start()
+    time.sleep(0.05)
+    sl = ctx.Process(target=_sleeper, args=(core, sleep_ms / 1000.0, n, q))
+    sl.start()
+    late = np.array(q.get(timeout=seconds + 10)) / 1000.0
+    sl.join()
+    spin.terminate()
+    spin.join()
+    return {"sleep_ms": sleep_ms, "n": n, "late_median_us": round(float(np.median(late)), 1),
+            "late_p90_us": round(float(np.quantile(late, 0.9)), 1),
+            "fraction_waited": round(float(np.mean(late > 1000.0)), 3)}
+
+
 def calibrate_host(cores: list[int], *, quick: bool = False, nice: int = 0,
                    progress: Callable[[str], None] | None = None) -> dict:
     from rtsim.live.runner import _autogroup_nice, _check_nice, _set_autogroup_nice
@@ -238,8 +279,11 @@ def _calibrate(cores, quick, nice, progress) -> dict:
     ex = measure_executor(cores, 1.0 if quick else 3.0, wakeup, nice)
     say("scheduler time slice")
     quantum = measure_quantum(cores[0], 0.5 if quick else 1.5)
+    say("wake-up preemption")
+    preempt = measure_wakeup_preemption(cores[0], 40 if quick else 200)
     inter = _fit(tr["sizes"], tr["latency_us"])
     ser = _fit(tr["sizes"], tr["send_cpu_us"])
+    rx = _fit(tr["sizes"], tr["receive_cpu_us"])
     return {
         "what": "rtsim live runner costs on this host (rtsim calibrate)",
         "host": socket.gethostname(),
@@ -255,8 +299,9 @@ def _calibrate(cores, quick, nice, progress) -> dict:
         "background": measure_background(cores),
         "executor": {"wakeup_us": round(wakeup, 2), "wait_us": ex["wait_us"], "dispatch_us": ex["dispatch_us"]},
         "transport": {"inter_process": inter, "intra_process": {"fixed_us": round(intra, 3), "per_kib_us": 0.0},
-                      "serialize": ser},
-        "scheduler": {"quantum_ms": round(quantum, 3), "sleeper_credit_ms": _sleeper_credit_ms()},
+                      "serialize": ser, "receive": rx},
+        "scheduler": {"quantum_ms": round(quantum, 3), "sleeper_credit_ms": _sleeper_credit_ms(),
+                      "wakeup_preemption": preempt},
         "raw": {"transport": tr, "executor": ex},
     }
 
@@ -302,10 +347,16 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
     t["intra_process"] = dict(tr["intra_process"])
     t["serialize"] = {"rclcpp": dict(tr["serialize"]), "rclpy": dict(tr["serialize"])}
     t["deserialize"] = {}
+    if tr.get("receive") is not None:  # calibrations before the receive thread was measured lack it
+        t["receive"] = dict(tr["receive"])
+        t["receive_gil"] = True  # the live runner's receiver is Python
     sched = out.setdefault("scheduler", {})
     sched["quantum_ms"] = calib["scheduler"]["quantum_ms"]
     if calib["scheduler"].get("sleeper_credit_ms") is not None:
         sched["sleeper_credit_ms"] = calib["scheduler"]["sleeper_credit_ms"]
+    preempt = calib["scheduler"].get("wakeup_preemption")
+    if preempt is not None and preempt["fraction_waited"] < 0.5:
+        sched["wakeup_granularity_ms"] = 0.0
     prov = out.setdefault("provenance", {})
     for key, what in [
         ("executor.wakeup_us", "median notify-to-running of a threading.Condition waiter"),
@@ -319,6 +370,18 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
         ("scheduler.quantum_ms", "median run length of two spinning processes sharing one core"),
     ]:
         prov[key] = {"kind": "measured", "source": f"{source}: {what} ({when})"}
+    if "receive" in t and tr.get("receive") is not None:
+        prov["transport.receive"] = {"kind": "measured", "source": (
+            f"{source}: live pipe transport, the subscribing process's receiver thread CPU time per message "
+            f"(wait, read, decode, hand-over), 64 B..1 MiB, linear fit ({when})")}
+        prov["transport.receive_gil"] = {"kind": "derived", "source": (
+            "the live runner's receiver thread is Python code holding the interpreter lock "
+            "(rtsim/live/transport.py, receive_loop)")}
+    if preempt is not None and "wakeup_granularity_ms" in sched and preempt["fraction_waited"] < 0.5:
+        prov["scheduler.wakeup_granularity_ms"] = {"kind": "measured", "source": (
+            f"{source}: a process sleeping {preempt['sleep_ms']} ms on a core where another spins ran "
+            f"{preempt['late_median_us']} us (median, p90 {preempt['late_p90_us']}) after its timer, "
+            f"{100 * preempt['fraction_waited']:.1f} % later than 1 ms: a waking thread preempts at once ({when})")}
     if "sleeper_credit_ms" in sched:
         prov["scheduler.sleeper_credit_ms"] = {
             "kind": "derived", "source": f"kernel {calib['kernel']} schedules with EEVDF (Linux >= 6.6): no sleeper credit"}

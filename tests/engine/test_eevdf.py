@@ -77,15 +77,19 @@ def test_kernel_default_slice_and_validation():
         platform_from_dict({"name": "p", "cores": 2, "scheduler": {"wakeup": "eevdf"}})
 
 
-def test_cfs_gives_the_stored_numbers():
-    """wakeup: cfs (the default) reproduces the stored re-simulation of the live study's pinned OF
-    chain (benchmarks/results/live-resimulate.json, made before eevdf existed)."""
+def test_the_stored_resimulation_is_reproduced():
+    """benchmarks/results/live-resimulate.json (``python benchmarks/live_resimulate.py --json ...``,
+    rerun whenever profiles/platforms/x86-dev-live.yaml is recalibrated) is reproduced for the
+    pinned OF chain by the per_core model (the default cfs wake-up path, no receive thread) and by
+    the calibrated one (receive threads, measured wake-up preemption)."""
     sys.path.insert(0, str(ROOT))
-    from benchmarks.live_resimulate import resimulate
+    from benchmarks.live_resimulate import MODELS, resimulate
 
     stored = json.loads((ROOT / "benchmarks" / "results" / "live-resimulate.json").read_text())
     row = next(r for r in stored["rows"] if (r["detector"], r["graph"]) == ("of", "chain-mt-pinned"))
-    study = json.loads((ROOT / "benchmarks" / "results" / "live-validation-quiet1.json").read_text())
+    study = json.loads((ROOT / "benchmarks" / "results" / stored["live_file"]).read_text())
     entry = next(e for e in study["results"] if (e["detector"], e["graph"]) == ("of", "chain-mt-pinned"))
-    got = resimulate(entry, {"runqueues": "per_core", "wakeup": "cfs"}, ("above",))
-    assert got["above"] == row["per_core"]["above"]
+    for model in ("per_core", "calibrated"):
+        sched, transport = MODELS[model]
+        got = resimulate(entry, sched, ("above",), transport=transport)
+        assert got["above"] == row[model]["above"], model

@@ -69,3 +69,44 @@ def test_calibration_merges_into_a_valid_platform_with_provenance():
     assert plat.scheduler.sleeper_credit_ms == 0.0
     for key in ("executor.wakeup_us", "transport.inter_process", "scheduler.quantum_ms"):
         assert plat.provenance[key].kind == "measured"
+
+
+def _calib(**extra) -> dict:
+    calib = {"host": "h", "cores": [0, 1], "date": "d", "kernel": "6.18.0", "cpu_model": "cpu",
+             "executor": {"wakeup_us": 20.0, "wait_us": 90.0, "dispatch_us": 4.0},
+             "transport": {"inter_process": {"fixed_us": 130.0, "per_kib_us": 0.9},
+                           "intra_process": {"fixed_us": 0.5, "per_kib_us": 0.0},
+                           "serialize": {"fixed_us": 68.0, "per_kib_us": 0.19},
+                           "receive": {"fixed_us": 88.0, "per_kib_us": 0.27}},
+             "scheduler": {"quantum_ms": 3.9, "sleeper_credit_ms": 0.0,
+                           "wakeup_preemption": {"sleep_ms": 5.0, "n": 200, "late_median_us": 105.0,
+                                                 "late_p90_us": 130.0, "fraction_waited": 0.01}}}
+    for key, value in extra.items():
+        calib["scheduler"]["wakeup_preemption"][key] = value
+    return calib
+
+
+def test_calibration_merges_the_receive_thread_and_measured_wakeup_preemption():
+    plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, _calib()))
+    assert plat.transport.receive.us(1024) == pytest.approx(88.27)
+    assert plat.transport.receive_gil is True  # the live runner's receiver is Python
+    assert plat.scheduler.wakeup_granularity_ms == 0.0
+    for key in ("transport.receive", "scheduler.wakeup_granularity_ms"):
+        assert plat.provenance[key].kind == "measured"
+    assert "1.0 % later than 1 ms" in plat.provenance["scheduler.wakeup_granularity_ms"].source
+    assert plat.provenance["transport.receive_gil"].kind == "derived"
+
+
+def test_a_kernel_that_makes_a_waking_thread_wait_keeps_the_default_granularity():
+    plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, _calib(fraction_waited=0.9)))
+    assert plat.scheduler.wakeup_granularity_ms == 1.0
+    assert "scheduler.wakeup_granularity_ms" not in plat.provenance
+
+
+def test_wakeup_preemption_is_measured_next_to_a_spinner():
+    from rtsim.live.calibrate import measure_wakeup_preemption
+
+    m = measure_wakeup_preemption(0, n=20, sleep_ms=2.0)
+    assert m["n"] == 20 and 0.0 <= m["fraction_waited"] <= 1.0
+    # a sleeper is late by at least the wake-up and at most a few time slices
+    assert 0.0 < m["late_median_us"] < 50_000.0 and m["late_p90_us"] >= m["late_median_us"]
