@@ -244,6 +244,15 @@ def platform_numbers(platform: Platform) -> dict[str, tuple[float | int | bool, 
     return {k: v for k, v in out.items() if isinstance(v[0], bool | int | float)}
 
 
+def platform_settings(platform: Platform) -> dict[str, tuple[str, bool]]:
+    """The platform's choices that are not numbers (``scheduler.runqueues``, ``scheduler.wakeup``,
+    ``accelerators.NAME.kind``, ``cpu.model``) by dotted path: ``path -> (value, differs_from_default)``."""
+    out: dict = {}
+    _walk(platform, type(platform), "", out)
+    return {k: v for k, v in out.items()
+            if isinstance(v[0], str) and k not in ("name", "description") and not k.endswith(".name")}
+
+
 def _field_paths(platform: Platform) -> list[str]:
     out: dict = {}
     _walk(platform, type(platform), "", out)

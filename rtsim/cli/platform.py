@@ -36,8 +36,9 @@ def list_cmd(as_json: bool) -> None:
 @click.argument("name")
 @click.option("--json", "as_json", is_flag=True, help="The platform and its provenance as JSON on stdout.")
 def show_cmd(name: str, as_json: bool) -> None:
-    """Every number of platform NAME (catalog name or YAML file) with its provenance."""
-    from rtsim.platform import load_platform, platform_numbers
+    """Every number of platform NAME (catalog name or YAML file) that is not a default, with its
+    provenance, then the settings that are not numbers (runqueue model, wake-up rule, ...)."""
+    from rtsim.platform import load_platform, platform_numbers, platform_settings
 
     p = load_platform(name)
     if as_json:
@@ -50,6 +51,10 @@ def show_cmd(name: str, as_json: bool) -> None:
         prov = _provenance_for(p.provenance, path)
         where = f"{prov.kind}: {prov.source}" if prov else "no provenance"
         click.echo(f"  {path:<44} {value!s:<10} [{where}]")
+    for path, (value, differs) in platform_settings(p).items():
+        if differs:
+            prov = _provenance_for(p.provenance, path)
+            click.echo(f"  {path:<44} {value!s:<10}" + (f" [{prov.kind}: {prov.source}]" if prov else ""))
 
 
 def _provenance_for(provenance: dict, path: str):

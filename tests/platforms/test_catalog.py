@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -191,3 +192,18 @@ def test_cli_list_and_show(root):
                          capture_output=True, text=True, cwd=root, check=True)
     assert "accelerators.gpu.peak_gops" in out.stdout and "datasheet" in out.stdout
     assert "no provenance" not in out.stdout
+
+
+def test_platform_show_lists_settings_that_are_not_numbers():
+    from rtsim.platform import load_platform, platform_settings
+
+    settings = platform_settings(load_platform("x86-dev-live"))
+    assert settings["scheduler.runqueues"] == ("per_core", True)
+    assert settings["scheduler.wakeup"] == ("cfs", False)
+    assert "accelerators.edgetpu.kind" in platform_settings(load_platform("rpi4b-coral"))
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-m", "rtsim", "platform", "show", "x86-dev-live"],
+                         capture_output=True, text=True, cwd=root, check=True)
+    line = next(x for x in out.stdout.splitlines() if "scheduler.runqueues" in x)
+    assert "per_core" in line and "derived" in line
+    assert "scheduler.wakeup " not in out.stdout  # at its default
