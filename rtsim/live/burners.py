@@ -23,6 +23,9 @@ _state = {"ns_per_iter": None}
 
 #: a top-up smaller than this is skipped (each native call re-acquires the GIL once at its end)
 TOPUP_MIN_NS = 25_000
+#: the most one native call aims at: a rate estimate that is off (a slower core than when it was
+#: measured) then costs at most its error on this much, not on the whole burn
+CHUNK_NS = 4_000_000
 
 
 def burn_gil(ns: int) -> int:
@@ -61,10 +64,12 @@ def ns_per_iteration() -> float:
 def burn_nogil(ns: int) -> int:
     """Spend ``ns`` of this thread's CPU time in native code with the GIL released.
 
-    The first call aims at 95% of the target with the current rate estimate, each top-up at 80% of
-    what is left (so an error of the estimate does not overshoot); every call of 200 us or more updates the estimate (an iteration costs more CPU time on a
-    core whose caches another thread just used, so a rate measured on an idle core undershoots).
-    Usually two native calls, hence two re-acquisitions of the GIL, per burn.
+    Native calls of at most :data:`CHUNK_NS` each: the first aims at 95% of what it covers with the
+    current rate estimate, the later ones at 80% of what is left (so an error of the estimate does
+    not overshoot); every call of 200 us or more updates the estimate (an iteration costs more CPU
+    time on a core whose caches another thread just used, so a rate measured on an idle core
+    undershoots). About one native call per 4 ms, plus a top-up, hence as many re-acquisitions of
+    the GIL.
     """
     rate = ns_per_iteration()
     clock = time.thread_time_ns
@@ -73,14 +78,14 @@ def burn_nogil(ns: int) -> int:
     left = target
     aim = 0.95
     while left > TOPUP_MIN_NS:
-        iters = max(1, int(aim * left / rate))
+        iters = max(1, int(aim * min(left, CHUNK_NS) / rate))
         c0 = clock()
         hashlib.pbkdf2_hmac("sha256", _PW, _SALT, iters)
         c1 = clock()
         if c1 - c0 >= 200_000:
             rate = 0.5 * rate + 0.5 * (c1 - c0) / iters
         left = target - (c1 - start)
-        aim = 0.8
+        aim = 0.95 if left > CHUNK_NS else 0.8
     _state["ns_per_iter"] = rate
     return clock() - start
 
