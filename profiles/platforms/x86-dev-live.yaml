@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-14T23:31:25+00:00)'
+      1] at 2026-12-15T00:03:57+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       one-way latency 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-14T23:31:25+00:00)'
+      at 2026-12-15T00:03:57+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
       time of a live pipe send, 64 B..1 MiB, linear fit (rtsim calibrate on vm cores
-      [0, 1] at 2026-12-14T23:31:25+00:00)'
+      [0, 1] at 2026-12-15T00:03:57+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-14T23:31:25+00:00)'
+      at 2026-12-15T00:03:57+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -78,44 +78,44 @@ provenance:
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
       decode, hand-over), 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0,
-      1] at 2026-12-14T23:31:25+00:00)'
+      1] at 2026-12-15T00:03:57+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 72.1 us (median, p90 91.7) after its timer,
-      0.5 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
-      vm cores [0, 1] at 2026-12-14T23:31:25+00:00)'
+      ms on a core where another spins ran 114.6 us (median, p90 139.4) after its
+      timer, 2.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate
+      on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
       lock (rtsim/live/transport.py, receive_loop)
 executor:
-  wakeup_us: 25.09
-  rclcpp_wait_us: 52.21
-  rclcpp_dispatch_us: 6.86
-  rclpy_wait_us: 52.21
-  rclpy_dispatch_us: 6.86
+  wakeup_us: 47.2
+  rclcpp_wait_us: 92.06
+  rclcpp_dispatch_us: 7.12
+  rclpy_wait_us: 92.06
+  rclpy_dispatch_us: 7.12
 transport:
   inter_process:
-    fixed_us: 47.058
-    per_kib_us: 0.64327
+    fixed_us: 193.241
+    per_kib_us: 1.81301
   intra_process:
-    fixed_us: 0.76
+    fixed_us: 0.79
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 22.832
-      per_kib_us: 0.22723
+      fixed_us: 102.981
+      per_kib_us: 0.74
     rclpy:
-      fixed_us: 22.832
-      per_kib_us: 0.22723
+      fixed_us: 102.981
+      per_kib_us: 0.74
   deserialize: {}
   receive:
-    fixed_us: 33.97
-    per_kib_us: 0.38473
+    fixed_us: 133.923
+    per_kib_us: 1.17118
   receive_gil: true
 scheduler:
-  quantum_ms: 3.979
+  quantum_ms: 3.883
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
