@@ -53,8 +53,9 @@ class Transport(_Strict):
     deserialize: dict[str, LinearCost] = Field(default_factory=dict)
     #: CPU on the subscribing process's receive thread per inter-process message (the middleware's
     #: receive thread: copy out of the kernel, decode, hand to the executor). None: delivery is a
-    #: pure delay of ``inter_process``. Set: the delay is ``inter_process`` less this CPU work, which
-    #: then runs on a receive thread of the subscribing process and competes for its cores.
+    #: pure delay of ``inter_process``. Set: the receive thread wakes when a send begins, does this
+    #: CPU work on the subscribing process's cores, and the message arrives once sent plus the rest
+    #: of ``inter_process`` (docs/platforms.md).
     receive: LinearCost | None = None
     #: the receive thread holds the interpreter lock of an rclpy process (true for rtsim's own live
     #: runner, whose receiver is Python; false for a DDS implementation's native threads)

@@ -355,9 +355,12 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
     if calib["scheduler"].get("sleeper_credit_ms") is not None:
         sched["sleeper_credit_ms"] = calib["scheduler"]["sleeper_credit_ms"]
     preempt = calib["scheduler"].get("wakeup_preemption")
+    prov = out.setdefault("provenance", {})
     if preempt is not None and preempt["fraction_waited"] < 0.5:
         sched["wakeup_granularity_ms"] = 0.0
-    prov = out.setdefault("provenance", {})
+    elif preempt is not None:  # waking threads wait here: back to the default, whatever was merged before
+        sched.pop("wakeup_granularity_ms", None)
+        prov.pop("scheduler.wakeup_granularity_ms", None)
     for key, what in [
         ("executor.wakeup_us", "median notify-to-running of a threading.Condition waiter"),
         ("executor.rclcpp_wait_us", "live single-threaded executor: delivery to first callback minus wake-up and dispatch"),

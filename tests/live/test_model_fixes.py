@@ -101,6 +101,11 @@ def test_a_kernel_that_makes_a_waking_thread_wait_keeps_the_default_granularity(
     plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, _calib(fraction_waited=0.9)))
     assert plat.scheduler.wakeup_granularity_ms == 1.0
     assert "scheduler.wakeup_granularity_ms" not in plat.provenance
+    # recalibrating a file that had granularity 0 from an earlier kernel takes it back out
+    earlier = merge_calibration({"name": "host", "cores": 2}, _calib())
+    plat = platform_from_dict(merge_calibration(earlier, _calib(fraction_waited=0.9)))
+    assert plat.scheduler.wakeup_granularity_ms == 1.0
+    assert "scheduler.wakeup_granularity_ms" not in plat.provenance
 
 
 def test_wakeup_preemption_is_measured_next_to_a_spinner():
