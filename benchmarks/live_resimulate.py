@@ -97,25 +97,24 @@ def _pct(x):
     return "-" if x is None else f"{100 * x:+.1f}%"
 
 
-def table(rows: list[dict]) -> list[str]:
-    lines = ["| configuration | onset live Hz | global Hz | error | per_core Hz | error | "
-             "busy at 1.3x live / global / per_core | below mean err global / per_core | "
-             "below p95 err global / per_core | near mean err global / per_core | near p95 err global / per_core |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+def compare_table(rows: list[dict], a: str, b: str, points=("below", "near"), names: tuple | None = None) -> list[str]:
+    """Models ``a`` and ``b`` side by side against live: the onset, the busy share at 1.3x and the
+    mean and p95 errors at ``points``. ``names``: (long a, long b, short a, short b) column labels."""
+    la, lb, sa, sb = names or (a, b, a, b)
+    cols = [f"{p} {k} err {sa} / {sb}" for p in points for k in ("mean", "p95")]
+    lines = [f"| configuration | onset live Hz | {la} Hz | error | {lb} Hz | error | "
+             f"busy at 1.3x live / {sa} / {sb} | " + " | ".join(cols) + " |",
+             "|---|---|---|---|---|---|---|" + "---|" * len(cols)]
     for r in rows:
-        lv, g, pc = r["live"], r["global"], r["per_core"]
-
-        def err(model, label, key, lv=lv):
-            return rel(model[label][key], lv[label][key])
-
-        busy = lv["above"]["ours_cpu"]
+        lv, ma, mb = r["live"], r[a], r[b]
+        busy = "-" if lv["above"]["ours_cpu"] is None else f"{lv['above']['ours_cpu']:.2f}"
         lines.append(
             f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
-            f"{g['above']['output_hz']:.1f} | {_pct(err(g, 'above', 'output_hz'))} | "
-            f"{pc['above']['output_hz']:.1f} | {_pct(err(pc, 'above', 'output_hz'))} | "
-            f"{'-' if busy is None else f'{busy:.2f}'} / {g['above']['ours_cpu']:.2f} / {pc['above']['ours_cpu']:.2f} | "
-            + " | ".join(f"{_pct(err(g, label, key))} / {_pct(err(pc, label, key))}"
-                         for label in ("below", "near") for key in ("mean_ms", "p95_ms")) + " |")
+            f"{ma['above']['output_hz']:.1f} | {_pct(rel(ma['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{mb['above']['output_hz']:.1f} | {_pct(rel(mb['above']['output_hz'], lv['above']['output_hz']))} | "
+            f"{busy} / {ma['above']['ours_cpu']:.2f} / {mb['above']['ours_cpu']:.2f} | " +
+            " | ".join(f"{_pct(rel(ma[p][k], lv[p][k]))} / {_pct(rel(mb[p][k], lv[p][k]))}"
+                       for p in points for k in ("mean_ms", "p95_ms")) + " |")
     return lines
 
 
@@ -133,42 +132,6 @@ def diagnostic_table(rows: list[dict]) -> list[str]:
         busy = "-" if lv["ours_cpu"] is None else f"{lv['ours_cpu']:.2f}"
         lines.append(f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['output_hz']:.1f} | " + " | ".join(cells) +
                      f" | {busy} / " + " / ".join(f"{r['diagnostics'][n]['above']['ours_cpu']:.2f}" for n in names) + " |")
-    return lines
-
-
-def eevdf_table(rows: list[dict]) -> list[str]:
-    lines = ["| configuration | onset live Hz | per_core cfs Hz | error | per_core eevdf Hz | error | "
-             "busy at 1.3x live / cfs / eevdf | near mean err cfs / eevdf | near p95 err cfs / eevdf |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lv, c, e = r["live"], r["per_core"], r["per_core eevdf"]
-        busy = "-" if lv["above"]["ours_cpu"] is None else f"{lv['above']['ours_cpu']:.2f}"
-        lines.append(
-            f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
-            f"{c['above']['output_hz']:.1f} | {_pct(rel(c['above']['output_hz'], lv['above']['output_hz']))} | "
-            f"{e['above']['output_hz']:.1f} | {_pct(rel(e['above']['output_hz'], lv['above']['output_hz']))} | "
-            f"{busy} / {c['above']['ours_cpu']:.2f} / {e['above']['ours_cpu']:.2f} | " +
-            " | ".join(f"{_pct(rel(c['near'][k], lv['near'][k]))} / {_pct(rel(e['near'][k], lv['near'][k]))}"
-                       for k in ("mean_ms", "p95_ms")) + " |")
-    return lines
-
-
-def calibrated_table(rows: list[dict]) -> list[str]:
-    lines = ["| configuration | onset live Hz | per_core Hz | error | calibrated Hz | error | "
-             "busy at 1.3x live / per_core / calibrated | below mean err per_core / calibrated | "
-             "below p95 err per_core / calibrated | near mean err per_core / calibrated | "
-             "near p95 err per_core / calibrated |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lv, c, k = r["live"], r["per_core"], r["calibrated"]
-        busy = "-" if lv["above"]["ours_cpu"] is None else f"{lv['above']['ours_cpu']:.2f}"
-        lines.append(
-            f"| {r['detector']} {r['graph']} {r['cores']}c | {lv['above']['output_hz']:.1f} | "
-            f"{c['above']['output_hz']:.1f} | {_pct(rel(c['above']['output_hz'], lv['above']['output_hz']))} | "
-            f"{k['above']['output_hz']:.1f} | {_pct(rel(k['above']['output_hz'], lv['above']['output_hz']))} | "
-            f"{busy} / {c['above']['ours_cpu']:.2f} / {k['above']['ours_cpu']:.2f} | " +
-            " | ".join(f"{_pct(rel(c[p][key], lv[p][key]))} / {_pct(rel(k[p][key], lv[p][key]))}"
-                       for p in ("below", "near") for key in ("mean_ms", "p95_ms")) + " |")
     return lines
 
 
@@ -214,9 +177,11 @@ def main() -> None:
               + "".join(f" {m} {row[m]['above']['output_hz']:.1f}" for m in MODELS), file=sys.stderr, flush=True)
     lines = [f"Live numbers: {args.live.name} (sha256 {hashlib.sha256(raw).hexdigest()[:12]}, live run load average "
              f"{study.get('load_before', float('nan')):.2f} / {study.get('load_after', float('nan')):.2f}).", "",
-             *table(rows), "", "EEVDF wake-up (per_core):", "", *eevdf_table(rows), "",
+             *compare_table(rows, "global", "per_core"), "", "EEVDF wake-up (per_core):", "",
+             *compare_table(rows, "per_core", "per_core eevdf", ("near",),
+                            ("per_core cfs", "per_core eevdf", "cfs", "eevdf")), "",
              "Calibrated (the platform file: per_core, receive threads, measured wake-up preemption):", "",
-             *calibrated_table(rows), "", *verdict(rows), "",
+             *compare_table(rows, "per_core", "calibrated"), "", *verdict(rows), "",
              "Diagnostic (not a model):", "", *diagnostic_table(rows)]
     print("\n".join(lines))
     if args.json:

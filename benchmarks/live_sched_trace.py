@@ -154,7 +154,7 @@ def analyse(out: Path) -> dict:
             busy[(cpu, label(cur))] += (hi - max(since, lo)) / 1e6
     span = (hi - lo) / 1e6
     cores = sorted({c for c, _ in busy})
-    return {"window_ms": span, "first_process": first,
+    return {"window_ms": span, "window_start_ns": lo, "first_process": first,
             "cores": {c: {lab: v / span for (cc, lab), v in busy.items() if cc == c} for c in cores},
             "idle_while_first_waits": {c: idle_first_waits[c] / span for c in cores},
             "wakeups_onto_busy_core": {f"{k[0]} {k[1]}": n for k, n in sorted(wakes.items())}}
@@ -202,8 +202,7 @@ def main() -> None:
               f"(traces in {out})", file=sys.stderr, flush=True)
         record(args.detector, args.graph, args.cores, args.rate_hz, out)
         found = analyse(out)
-        _role, _p, (t0, _hi) = thread_roles(out / "trace")
-        found["live_callbacks"] = live_callbacks(out / "trace", t0)
+        found["live_callbacks"] = live_callbacks(out / "trace", found["window_start_ns"])
     found["simulated"] = simulated(args.detector, args.graph, args.cores, args.rate_hz)
     print(f"{args.detector} {args.graph} {args.cores} core(s) at {args.rate_hz:g} Hz, "
           f"window {found['window_ms']:.0f} ms")

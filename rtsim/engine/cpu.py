@@ -153,12 +153,10 @@ class CpuScheduler:
             floor = self._min_vruntime() - credit
             if th.vruntime < floor:
                 th.vruntime = floor
-        for c in th.allowed:
-            res = self.reserved[c]
-            if res is not None and res[0] is th and self.running[c] is None:
-                self.reserved[c] = None
-                self._start(job, c, slice_end=res[1])
-                return
+        kept = self._take_reserved(th)
+        if kept is not None:
+            self._start(job, kept[0], slice_end=kept[1])
+            return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
         if idle:
             core = th.last_core if th.last_core in idle else idle[0]
@@ -177,6 +175,16 @@ class CpuScheduler:
                 cur = self.running[c]
                 if cur is not None and cur.thread.rank == 0 and cur.slice_end == math.inf:
                     self._arm_slice(cur, self.env.now + self.quantum_ns)
+
+    def _take_reserved(self, th: SimThread):
+        """(core, slice_end) of a core held for ``th`` going on in this instant, released to it; None
+        if there is none."""
+        for c in th.allowed:
+            res = self.reserved[c]
+            if res is not None and res[0] is th and self.running[c] is None:
+                self.reserved[c] = None
+                return c, res[1]
+        return None
 
     def _victim_for(self, job: Job) -> Job | None:
         th = job.thread
@@ -386,14 +394,12 @@ class PerCoreScheduler(CpuScheduler):
 
     def _arrive(self, job: Job) -> None:
         th = job.thread
-        for c in th.allowed:
-            res = self.reserved[c]
-            if res is not None and res[0] is th and self.running[c] is None:
-                self.reserved[c] = None
-                if not self.eevdf:  # eevdf: it never slept, keeps its virtual runtime and deadline
-                    self._place(th, c)
-                self._start(job, c, slice_end=res[1])
-                return
+        kept = self._take_reserved(th)
+        if kept is not None:
+            if not self.eevdf:  # eevdf: it never slept, keeps its virtual runtime and deadline
+                self._place(th, kept[0])
+            self._start(job, kept[0], slice_end=kept[1])
+            return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
         if idle:
             core = th.last_core if th.last_core in idle else idle[0]

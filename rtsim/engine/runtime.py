@@ -395,7 +395,8 @@ class Simulation:
         for sub in self.subs_by_topic.get(topic, ()):
             intra = proc is not None and sub.process is proc and proc.spec.intra_process
             if not intra and transport.receive is not None:
-                received.setdefault(sub.process.index, []).append(sub)
+                if sending is None:  # else _begin_send already queued it for the receive threads
+                    received.setdefault(sub.process.index, []).append(sub)
                 continue
             cost = transport.intra_process if intra else transport.inter_process
             latency = ms_to_ns(cost.us(nbytes) / 1000.0)
@@ -406,7 +407,7 @@ class Simulation:
                 ev.callbacks.append(lambda _e, s=sub, m=msg, mw=not intra: self._deliver(s, m, mw))
         if sending is not None:
             sending.succeed(msg)
-        elif received:
+        if received:
             work, rest = self._receive_cost(nbytes)
             for subs in received.values():
                 subs[0].process.inbox.put((msg, subs, work, rest))

@@ -355,8 +355,9 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
     if calib["scheduler"].get("sleeper_credit_ms") is not None:
         sched["sleeper_credit_ms"] = calib["scheduler"]["sleeper_credit_ms"]
     preempt = calib["scheduler"].get("wakeup_preemption")
+    preempts = preempt is not None and preempt["fraction_waited"] < 0.5  # a woken thread runs at once
     prov = out.setdefault("provenance", {})
-    if preempt is not None and preempt["fraction_waited"] < 0.5:
+    if preempts:
         sched["wakeup_granularity_ms"] = 0.0
     elif preempt is not None:  # waking threads wait here: back to the default, whatever was merged before
         sched.pop("wakeup_granularity_ms", None)
@@ -380,7 +381,7 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
         prov["transport.receive_gil"] = {"kind": "derived", "source": (
             "the live runner's receiver thread is Python code holding the interpreter lock "
             "(rtsim/live/transport.py, receive_loop)")}
-    if preempt is not None and "wakeup_granularity_ms" in sched and preempt["fraction_waited"] < 0.5:
+    if preempts:
         prov["scheduler.wakeup_granularity_ms"] = {"kind": "measured", "source": (
             f"{source}: a process sleeping {preempt['sleep_ms']} ms on a core where another spins ran "
             f"{preempt['late_median_us']} us (median, p90 {preempt['late_p90_us']}) after its timer, "
