@@ -11,7 +11,10 @@ EEVDF's wake-up and slice rules to the per-core runqueues (``wakeup: eevdf``, ke
 table sets it beside per_core with CFS's rules. These three are the earlier models (inter-process
 delivery a pure delay, the default wake-up granularity). A fourth, "calibrated", is the platform file
 as ``rtsim calibrate`` writes it now: per-core runqueues, a receive thread per subscribing process
-(``transport.receive``) and the measured wake-up preemption (``wakeup_granularity_ms: 0``).
+(``transport.receive``) and the measured wake-up preemption (``wakeup_granularity_ms: 0``), with
+Linux's placement under load (``slices_at_ticks``, ``cache_nice_tries``, ``idle_scan: sis_util``,
+``newidle: proportional``);
+"calibrated, earlier placement" is the same without those four.
 
 A second table is a diagnostic, not a model: the onset if a waking thread always preempted the
 running one unless it had run more (the scheduler's wake-up granularity set below zero, which no
@@ -44,11 +47,14 @@ from rtsim.engine import Simulation  # noqa: E402
 #: (delivery a pure delay) and the default wake-up granularity; "calibrated" is the file as
 #: ``rtsim calibrate`` wrote it (per_core, a receive thread per process, the measured wake-up
 #: preemption).
-EARLIER = {"wakeup_granularity_ms": 1.0}
+EARLIER_PLACEMENT = {"slices_at_ticks": False, "cache_nice_tries": None, "idle_scan": "always",
+                     "newidle": "always"}
+EARLIER = {"wakeup_granularity_ms": 1.0, **EARLIER_PLACEMENT}
 NO_RECEIVE = {"receive": None}
 MODELS = {"global": ({"runqueues": "global", **EARLIER}, NO_RECEIVE),
           "per_core": ({"runqueues": "per_core", **EARLIER}, NO_RECEIVE),
           "per_core eevdf": ({"runqueues": "per_core", "wakeup": "eevdf", **EARLIER}, NO_RECEIVE),
+          "calibrated, earlier placement": (EARLIER_PLACEMENT, {}),
           "calibrated": ({}, {})}
 #: diagnostics: (scheduler fields, transport fields, a waking thread preempts at once)
 DIAGNOSTICS = {"global, wake-up preempts": ({"runqueues": "global", **EARLIER}, NO_RECEIVE, True),
@@ -181,7 +187,10 @@ def main() -> None:
              *compare_table(rows, "per_core", "per_core eevdf", ("near",),
                             ("per_core cfs", "per_core eevdf", "cfs", "eevdf")), "",
              "Calibrated (the platform file: per_core, receive threads, measured wake-up preemption):", "",
-             *compare_table(rows, "per_core", "calibrated"), "", *verdict(rows), "",
+             *compare_table(rows, "per_core", "calibrated"), "",
+             "Placement under load (slices at ticks, cache_nice_tries, SIS_UTIL wake-up placement, proportional newly idle balance):", "",
+             *compare_table(rows, "calibrated, earlier placement", "calibrated", names=(
+                 "calibrated, earlier placement", "calibrated", "earlier", "now")), "", *verdict(rows), "",
              "Diagnostic (not a model):", "", *diagnostic_table(rows)]
     print("\n".join(lines))
     if args.json:

@@ -142,6 +142,23 @@ class Scheduler(_Strict):
         4.0, gt=0, description="per_core: period of the load balancing that moves cold waiters to idle cores "
                                "(Linux: the domain's balance interval, 1 ms per CPU in it, but at least one "
                                "scheduler tick: 4 ms at HZ=250)")
+    slices_at_ticks: bool = Field(
+        False, description="per_core, cfs: a slice ends at the first scheduler tick (tick_ms) after the thread has "
+                           "run base_slice_ms, when a kernel without HRTICK notices it, instead of quantum_ms after "
+                           "it began; the periodic balance of that tick runs after the swap")
+    idle_scan: Literal["always", "sis_util"] = Field(
+        "always", description="per_core: where a waking thread goes when an idle core exists: 'always' = an idle "
+                              "core; 'sis_util' = Linux's select_idle_sibling with SIS_UTIL: its previous core or "
+                              "the one before if idle, else an idle core found by a scan that shrinks as the cores' "
+                              "utilisation grows and stops above 60 % on 2 cores, else it queues on its previous core")
+    newidle: Literal["always", "proportional"] = Field(
+        "always", description="per_core: a core that goes idle with nothing queued tries to pull a cold waiter: "
+                              "'always'; 'proportional' = Linux's NI_RANDOM (6.18 and the stable kernels since): "
+                              "only with the probability of its own recent success, drawn from the run's seed")
+    cache_nice_tries: int | None = Field(
+        None, ge=0, description="per_core: after more than this many periodic balances in a row that found only "
+                                "cache-hot waiters, an idle core takes a hot one anyway (Linux sd->cache_nice_tries: "
+                                "1 for CPUs sharing a last-level cache); None = a hot waiter is never taken")
     wakeup: Literal["cfs", "eevdf"] = Field(
         "cfs", description="SCHED_OTHER wake-up and slice rules: 'cfs' = a waking thread preempts one whose virtual "
                            "runtime is ahead by more than wakeup_granularity_ms, slices of quantum_ms; 'eevdf' = Linux "
@@ -149,16 +166,19 @@ class Scheduler(_Strict):
                            "less the lag, virtual deadlines, the earliest eligible deadline runs, RUN_TO_PARITY, "
                            "slice expiry noticed at scheduler ticks (docs/executors.md, 'EEVDF wake-up')")
     base_slice_ms: float | None = Field(
-        None, gt=0, description="eevdf: the request size (sysctl_sched_base_slice); None = the kernel default "
+        None, gt=0, description="eevdf, slices_at_ticks: the request size (sysctl_sched_base_slice); None = the kernel default "
                                 "0.70 ms x (1 + ilog2(min(cores, 8))) (Linux >= 6.15; 0.75 ms before)")
     tick_ms: float = Field(
-        4.0, gt=0, description="eevdf: scheduler tick period, when a running thread's passed deadline is noticed "
+        4.0, gt=0, description="eevdf, slices_at_ticks: scheduler tick period, when a running thread's passed "
+                               "deadline (its slice) is noticed "
                                "(1000 / CONFIG_HZ ms; 4 ms at HZ=250)")
 
     @model_validator(mode="after")
     def _eevdf_per_core(self) -> Scheduler:
         if self.wakeup == "eevdf" and self.runqueues != "per_core":
             raise ValueError("wakeup: eevdf is modelled with runqueues: per_core only")
+        if self.slices_at_ticks and self.runqueues != "per_core":
+            raise ValueError("slices_at_ticks is modelled with runqueues: per_core only")
         return self
 
 

@@ -28,6 +28,7 @@ Two models of where waiting threads wait (``platform.scheduler.runqueues``):
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass, field
 
 import simpy
@@ -44,6 +45,8 @@ class SimThread:
     priority: int = 0
     vruntime: int = 0
     last_core: int = -1
+    #: per_core sis_util: the previous core as of its previous wake-up (Linux p->recent_used_cpu)
+    recent_core: int = -1
     cpu_ns: int = 0
     tid: int = 0
     #: when it last stopped running (ns); per_core: a queued thread is cache hot shortly after
@@ -351,6 +354,27 @@ class PerCoreScheduler(CpuScheduler):
       cores (``rebalance_domains``, ``nohz_idle_balance``).
     - A thread moved to another core's queue has its virtual runtime carried over relative to the
       queues' minimums (``migrate_task_rq_fair``) and is no longer cache hot.
+    - ``slices_at_ticks`` (kernels without HRTICK): a running thread's slice ends at the first
+      scheduler tick (every ``tick_ns``, from time 0) after it has run ``base_slice_ns``, which is when
+      the kernel notices it; the periodic balance of that tick runs after the swap, so the waiter just
+      swapped out is cache hot there.
+    - ``idle_scan="sis_util"`` (``select_idle_sibling`` with ``SIS_UTIL``): a waking CFS thread takes
+      its previous core if idle, else the core it used before that (``recent_used_cpu``) if idle, else
+      the first idle core of a scan that covers ``floor(n (1 - (1.17 u)^2))`` cores after its previous
+      one, u being the cores' mean utilisation (a running-time average with PELT's 32 ms half-life);
+      with no idle core found it queues on its previous core. On 2 cores the scan stops above u = 0.60,
+      so a thread woken by a writer on its own core stays there while the other core idles.
+    - ``newidle="proportional"`` (Linux >= 6.18 and stable kernels since, ``NI_RANDOM``): a newly
+      idle core tries to pull only with probability ``(1 + ratio) / 1024``, ``ratio`` being its
+      recent share of tries that pulled (out of 1024; kept per core as the kernel keeps it per
+      scheduling domain: ``newidle_call``/``newidle_success`` from 512/256, a try that pulls counts
+      ``1024 / (1 + ratio)``, both halved every 1024 calls). A call counts only while some core has
+      had a waiter since the last balance looked (``rd->overloaded``), which every balance refreshes.
+      So pulls happen in about the square of the success share of the moments a core goes idle.
+    - ``cache_nice_tries`` (``sd->cache_nice_tries``; None: never): a core's periodic balances that
+      found only cache-hot waiters count as failed; once more than this many failed in a row, the
+      next one takes a hot waiter anyway (``can_migrate_task``: ``nr_balance_failed >
+      cache_nice_tries``). A pull, or a balance that finds nothing to take, resets the count.
 
     SCHED_FIFO threads keep the global semantics of :class:`CpuScheduler` (Linux pushes and pulls
     real-time tasks so that the highest priorities run wherever they are allowed): they wait in one
@@ -369,12 +393,32 @@ class PerCoreScheduler(CpuScheduler):
     base_slice_ns: int = 1_400_000
     tick_ns: int = 4_000_000
     zero_v: list[int] = field(init=False)
+    #: cfs: slices end at scheduler ticks; periodic balances that found only hot waiters count
+    slices_at_ticks: bool = False
+    cache_nice_tries: int | None = None
+    balance_failed: list[int] = field(init=False)
+    #: wake-up placement onto idle cores: "always" (any idle core) or "sis_util" (see above)
+    idle_scan: str = "always"
+    util: list[float] = field(init=False)
+    util_at: list[int] = field(init=False)
+    #: newly idle pulls: "always" or "proportional" (NI_RANDOM), seeded for determinism
+    newidle: str = "always"
+    seed: int = 0
+    newidle_stats: list[list[int]] = field(init=False)
+    overloaded: bool = field(init=False, default=False)
+    newidle_pulls: int = field(init=False, default=0)
+    _rng: random.Random = field(init=False)
 
     def __post_init__(self):
         super().__post_init__()
         self.rq = [[] for _ in range(self.ncores)]
         self.min_vruntime = [0] * self.ncores
         self.zero_v = [0] * self.ncores
+        self.balance_failed = [0] * self.ncores
+        self.util = [0.0] * self.ncores
+        self.util_at = [0] * self.ncores
+        self.newidle_stats = [[512, 256, 512] for _ in range(self.ncores)]  # call, success, ratio
+        self._rng = random.Random(self.seed)
 
     # -- public ---------------------------------------------------------------------------------
 
@@ -401,8 +445,8 @@ class PerCoreScheduler(CpuScheduler):
             self._start(job, kept[0], slice_end=kept[1])
             return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
-        if idle:
-            core = th.last_core if th.last_core in idle else idle[0]
+        core = self._idle_core_for(th, idle) if idle else None
+        if core is not None:
             self._place(th, core)
             self._start(job, core)
             return
@@ -433,8 +477,45 @@ class PerCoreScheduler(CpuScheduler):
             return
         job.queue = core
         self.rq[core].append(job)
+        self.overloaded = True
         if cur is not None and cur.thread.rank == 0 and cur.slice_end == math.inf:
-            self._arm_slice(cur, self.env.now + self.quantum_ns)
+            self._arm_slice(cur, self._slice_end(cur))
+
+    def _slice_end(self, job: Job) -> float:
+        """When the running ``job``'s slice ends, others now waiting on its core: a quantum from now,
+        or (``slices_at_ticks``) the first tick after now at which it has run a base slice."""
+        now = self.env.now
+        if not self.slices_at_ticks:
+            return now + self.quantum_ns
+        t = max(job.started_at + self.base_slice_ns, now + 1)
+        return -(-t // self.tick_ns) * self.tick_ns
+
+    def _idle_core_for(self, th: SimThread, idle: list[int]) -> int | None:
+        """The idle core a waking thread takes, or None if it queues on a busy one (``idle_scan``)."""
+        prev = th.last_core
+        if self.idle_scan == "always" or th.rank > 0 or prev not in th.allowed:
+            return prev if prev in idle else idle[0]
+        recent, th.recent_core = th.recent_core, prev
+        if prev in idle:
+            return prev
+        if recent in idle:
+            return recent
+        mean = sum(self._util_now(c) for c in range(self.ncores)) / self.ncores
+        scan = int(self.ncores * (1.0 - min(1.0, (1.17 * mean) ** 2)))
+        for i in range(1, scan + 1):
+            c = (prev + i) % self.ncores
+            if c in idle:
+                return c
+        return None
+
+    def _util_now(self, core: int) -> float:
+        """The core's utilisation: its running time averaged with PELT's 32 ms half-life, to now."""
+        now = self.env.now
+        decay = 0.5 ** ((now - self.util_at[core]) / 32_000_000)
+        busy = self.running[core] is not None
+        self.util[core] = self.util[core] * decay + (1.0 - decay if busy else 0.0)
+        self.util_at[core] = now
+        return self.util[core]
 
     def _place(self, th: SimThread, core: int) -> None:
         """A CFS thread joins ``core``: carry its virtual runtime over if it comes from another core
@@ -475,11 +556,14 @@ class PerCoreScheduler(CpuScheduler):
         else:
             job.queue = core
             self.rq[core].append(job)
+            self.overloaded = True
 
     # -- running --------------------------------------------------------------------------------
 
     def _start(self, job: Job, core: int, slice_end: float = math.inf) -> None:
         job.queue = -1
+        if self.idle_scan != "always" and self.running[core] is None:
+            self._util_now(core)  # the idle time up to now
         now = self._begin(job, core)
         if self.eevdf:
             if job.thread.rank == 0:
@@ -490,9 +574,11 @@ class PerCoreScheduler(CpuScheduler):
                 self._arm_deadline(job)
             return
         if job.thread.rank == 0 and self.rq[core]:
-            self._arm_slice(job, slice_end if now < slice_end < math.inf else now + self.quantum_ns)
+            self._arm_slice(job, slice_end if now < slice_end < math.inf else self._slice_end(job))
 
     def _stop(self, job: Job) -> None:
+        if self.idle_scan != "always" and job.core >= 0:
+            self._util_now(job.core)  # the running time up to now
         if self.eevdf and job.thread.rank == 0 and job.core >= 0:
             self._update_curr(job)
         super()._stop(job)
@@ -511,6 +597,8 @@ class PerCoreScheduler(CpuScheduler):
         job.remaining = 0
         job.done.succeed()
         if not self._has_waiter_for(core):
+            if self.newidle == "proportional" and self.overloaded:  # a try that finds nothing counts
+                self.env.timeout(0).callbacks.append(lambda _e, c=core: self._idle_try(c))
             return
         # hold the core for this thread until its process has run (same instant, after ``done``)
         self.reserved[core] = (job.thread, slice_end)
@@ -569,19 +657,27 @@ class PerCoreScheduler(CpuScheduler):
                 return rt
         return self._pick_own(core)
 
-    def _pull(self, core: int) -> Job | None:
+    def _pull(self, core: int, periodic: bool = False) -> Job | None:
         """Remove and return a cold waiter of another core's queue that may run on ``core``: from
-        the longest queue first, the least recently run first."""
+        the longest queue first, the least recently run first. A ``periodic`` balance counts its
+        failures on ``core`` and, past ``cache_nice_tries`` of them, takes a hot waiter too."""
         now = self.env.now
         others = sorted((c for c in range(self.ncores) if c != core and self.rq[c]), key=lambda c: -len(self.rq[c]))
+        tries = self.cache_nice_tries
+        hot_ok = periodic and tries is not None and self.balance_failed[core] > tries
+        any_hot = False
         for src in others:
             best = None
             for job in self.rq[src]:
                 th = job.thread
-                if core in th.allowed and now - th.last_ran_ns >= self.migration_cost_ns and (
-                        best is None or th.last_ran_ns < best.thread.last_ran_ns):
+                if core not in th.allowed:
+                    continue
+                hot = now - th.last_ran_ns < self.migration_cost_ns
+                any_hot = any_hot or hot
+                if (not hot or hot_ok) and (best is None or th.last_ran_ns < best.thread.last_ran_ns):
                     best = job
             if best is not None:
+                self.balance_failed[core] = 0
                 th = best.thread
                 if self.eevdf:  # migrate_task_rq_fair: lag and relative deadline travel with it
                     th.vlag = self._lag(th, src)
@@ -596,16 +692,53 @@ class PerCoreScheduler(CpuScheduler):
                 th.vruntime += self._core_min_vruntime(core) - self._core_min_vruntime(src)
                 self.pulls += 1
                 return best
+        if periodic:
+            self.balance_failed[core] = self.balance_failed[core] + 1 if any_hot else 0
         return None
 
     def _dispatch(self, core: int) -> None:
         nxt = self._pick(core)
         if nxt is None:
-            nxt = self._pull(core)
+            nxt = self._newidle_pull(core)
         if nxt is not None:
             self._start(nxt, core)
         else:
             self._want_balance()
+
+    def _newidle_pull(self, core: int) -> Job | None:
+        """The newly idle balance of ``core`` (``sched_balance_newidle``): a pull, tried always or
+        (``proportional``) with the probability its recent success earns it."""
+        if self.newidle == "always":
+            return self._pull(core)
+        if not self.overloaded:
+            return None
+        stats = self.newidle_stats[core]
+        weight = 1 + stats[2]
+        if self._rng.randrange(1024) > weight:
+            self._newidle_count(stats, 0)
+            return None
+        job = self._pull(core)
+        self.overloaded = any(self.rq)
+        self._newidle_count(stats, (1024 + weight // 2) // weight if job is not None else 0)
+        self.newidle_pulls += job is not None
+        return job
+
+    def _idle_try(self, core: int) -> None:
+        """The newly idle balance of a core that stayed idle through the instant its job ended."""
+        if self.running[core] is None and self.reserved[core] is None and self.overloaded:
+            job = self._newidle_pull(core)
+            if job is not None:
+                self._start(job, core)
+
+    @staticmethod
+    def _newidle_count(stats: list[int], success: int) -> None:
+        """update_newidle_stats: one call, its success weight; the ratio renewed every 1024 calls."""
+        stats[0] += 1
+        stats[1] += success
+        if stats[0] >= 1024:
+            stats[2] = min(stats[1], 1024)
+            stats[0] //= 2
+            stats[1] //= 2
 
     # -- EEVDF (wakeup: eevdf) -------------------------------------------------------------------
     # Equal weights (every thread nice 0), so virtual time runs at wall-clock speed for the running
@@ -701,6 +834,7 @@ class PerCoreScheduler(CpuScheduler):
         self._place_eevdf(th, core)
         job.queue = core
         self.rq[core].append(job)
+        self.overloaded = True
         cur = self.running[core]  # None: reserved for a thread going on in this instant
         if cur is None or cur.thread.rank > 0:
             return
@@ -769,17 +903,26 @@ class PerCoreScheduler(CpuScheduler):
                 return
 
     def _balance_tick(self, _event) -> None:
+        if self.slices_at_ticks:  # after this tick's slice swaps (events already due now)
+            self.env.timeout(0).callbacks.append(self._balance_now)
+        else:
+            self._balance_now(_event)
+
+    def _balance_now(self, _event) -> None:
         self._tick_pending = False
         for c in range(self.ncores):
             if self.running[c] is None and self.reserved[c] is None:
-                job = self._pull(c)
+                job = self._pull(c, periodic=True)
                 if job is not None:
                     self._start(job, c)
+        self.overloaded = any(self.rq)
         self._want_balance()
 
 
-def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_slices: bool = False) -> CpuScheduler:
-    """The CPU scheduler a platform's ``scheduler`` section describes (rtsim.platform.Scheduler)."""
+def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_slices: bool = False,
+                       seed: int = 0) -> CpuScheduler:
+    """The CPU scheduler a platform's ``scheduler`` section describes (rtsim.platform.Scheduler);
+    ``seed`` drives its random choices (``newidle: proportional``)."""
     ms = 1_000_000
     common = dict(quantum_ns=int(round(scheduler.quantum_ms * ms)),
                   wakeup_granularity_ns=int(round(scheduler.wakeup_granularity_ms * ms)),
@@ -787,10 +930,16 @@ def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_sl
                   sleeper_credit_ns=None if scheduler.sleeper_credit_ms is None
                   else int(round(scheduler.sleeper_credit_ms * ms)))
     if scheduler.runqueues == "per_core":
-        eevdf = {}
+        ticks = dict(base_slice_ns=int(round(base_slice_ms(scheduler, ncores) * ms)),
+                     tick_ns=int(round(scheduler.tick_ms * ms)))
+        at_ticks = getattr(scheduler, "slices_at_ticks", False)
+        eevdf = dict(slices_at_ticks=at_ticks, cache_nice_tries=getattr(scheduler, "cache_nice_tries", None),
+                     idle_scan=getattr(scheduler, "idle_scan", "always"),
+                     newidle=getattr(scheduler, "newidle", "always"), seed=seed)
         if getattr(scheduler, "wakeup", "cfs") == "eevdf":
-            eevdf = dict(eevdf=True, base_slice_ns=int(round(base_slice_ms(scheduler, ncores) * ms)),
-                         tick_ns=int(round(scheduler.tick_ms * ms)))
+            eevdf.update(eevdf=True)
+        if eevdf.get("eevdf") or at_ticks:
+            eevdf.update(ticks)
         return PerCoreScheduler(env, ncores, migration_cost_ns=int(round(scheduler.migration_cost_ms * ms)),
                                 balance_interval_ns=int(round(scheduler.balance_interval_ms * ms)), **common, **eevdf)
     return CpuScheduler(env, ncores, **common)

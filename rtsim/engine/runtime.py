@@ -175,7 +175,8 @@ class Simulation:
         self.base_dir = base_dir
         self.platform: Platform = scenario.platform
         self.env = simpy.Environment()
-        self.cpu = make_cpu_scheduler(self.env, self.platform.cores, self.platform.scheduler, record_slices)
+        self.cpu = make_cpu_scheduler(self.env, self.platform.cores, self.platform.scheduler, record_slices,
+                                      seed=int(stream_rng(self.seed, "scheduler").integers(2**31)))
         self.accelerators = {a.name: AcceleratorRt(self.env, a) for a in self.platform.accelerators}
         self.records = Records()
         self._next_msg_id = 0
