@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T00:03:57+00:00)'
+      1] at 2026-12-15T01:31:09+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       one-way latency 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T00:03:57+00:00)'
+      at 2026-12-15T01:31:09+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
       time of a live pipe send, 64 B..1 MiB, linear fit (rtsim calibrate on vm cores
-      [0, 1] at 2026-12-15T00:03:57+00:00)'
+      [0, 1] at 2026-12-15T01:31:09+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T00:03:57+00:00)'
+      at 2026-12-15T01:31:09+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -78,46 +78,77 @@ provenance:
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
       decode, hand-over), 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T00:03:57+00:00)'
+      1] at 2026-12-15T01:31:09+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 114.6 us (median, p90 139.4) after its
-      timer, 2.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T00:03:57+00:00)'
+      ms on a core where another spins ran 73.3 us (median, p90 92.5) after its timer,
+      0.5 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
+      vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
       lock (rtsim/live/transport.py, receive_loop)
+  scheduler.slices_at_ticks:
+    kind: derived
+    source: HRTICK is off on kernel 6.18.44-fc-v1782 (bit 11 of sysctl_sched_features
+      in /sys/kernel/debug/sched/debug), so a slice ends when a tick notices it; a
+      perf sched trace of a live OF Chain-MT run shows two encoders sharing a core
+      swap at 4 ms tick boundaries (docs/executors.md, "Placement under load")
+  scheduler.cache_nice_tries:
+    kind: derived
+    source: 'kernel/sched/topology.c sd_init: 1 for CPUs sharing a last-level cache;
+      measured effect (benchmarks/results/balance-latency.json): two spinning processes
+      queued on one CPU beside an idle one are moved after a median 11.3 ms (22 of
+      30 trials at 7.8-12.0 ms, the third tick); the model with it 10.0 ms, without
+      2.0 ms'
+  scheduler.idle_scan:
+    kind: derived
+    source: SIS_UTIL is on (sysctl_sched_features bit 15) and select_idle_sibling
+      tries prev, recent_used_cpu, then a utilisation-limited scan; in perf sched
+      traces of live OF Chain-MT at 57 Hz, receive threads woken with their previous
+      core busy and the other idle stayed on the busy core in 130 of 143 wake-ups
+      per second
+  scheduler.newidle:
+    kind: derived
+    source: 'NI_RANDOM is on (sysctl_sched_features bit 26; "sched/fair: Proportional
+      newidle balance", in 6.18 and the stable kernels); measured effect: in perf
+      sched traces of live OF Chain-MT at 141 and 129 Hz, a core going idle with a
+      cold executor thread waiting on the other pulled it at once in 28 % and 2 %
+      of those moments'
 executor:
-  wakeup_us: 47.2
-  rclcpp_wait_us: 92.06
-  rclcpp_dispatch_us: 7.12
-  rclpy_wait_us: 92.06
-  rclpy_dispatch_us: 7.12
+  wakeup_us: 34.34
+  rclcpp_wait_us: 106.02
+  rclcpp_dispatch_us: 6.93
+  rclpy_wait_us: 106.02
+  rclpy_dispatch_us: 6.93
 transport:
   inter_process:
-    fixed_us: 193.241
-    per_kib_us: 1.81301
+    fixed_us: 128.171
+    per_kib_us: 0.72939
   intra_process:
-    fixed_us: 0.79
+    fixed_us: 0.801
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 102.981
-      per_kib_us: 0.74
+      fixed_us: 61.264
+      per_kib_us: 0.33361
     rclpy:
-      fixed_us: 102.981
-      per_kib_us: 0.74
+      fixed_us: 61.264
+      per_kib_us: 0.33361
   deserialize: {}
   receive:
-    fixed_us: 133.923
-    per_kib_us: 1.17118
+    fixed_us: 96.472
+    per_kib_us: 0.39329
   receive_gil: true
 scheduler:
-  quantum_ms: 3.883
+  quantum_ms: 3.941
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
   balance_interval_ms: 4.0
   wakeup_granularity_ms: 0.0
+  slices_at_ticks: true
+  cache_nice_tries: 1
+  idle_scan: sis_util
+  newidle: proportional
