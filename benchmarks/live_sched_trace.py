@@ -120,7 +120,7 @@ def analyse(out: Path) -> dict:
     wakes = collections.Counter()
     pending: dict[int, tuple[int, int, int]] = {}  # woken onto a busy cpu: tid -> (t, cpu, curr)
     last_t = None
-    for t, cpu, name, _pid, tid, rest in events:
+    for t, cpu, name, _pid, _tid, rest in events:
         if last_t is not None and lo <= t <= hi:
             for c, (cur, _s) in running.items():
                 if cur == 0 and any(label(w) == f"{first}:exec" and wc != c for w, wc in waiting.items()):

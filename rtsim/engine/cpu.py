@@ -930,18 +930,15 @@ def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_sl
                   sleeper_credit_ns=None if scheduler.sleeper_credit_ms is None
                   else int(round(scheduler.sleeper_credit_ms * ms)))
     if scheduler.runqueues == "per_core":
-        ticks = dict(base_slice_ns=int(round(base_slice_ms(scheduler, ncores) * ms)),
-                     tick_ns=int(round(scheduler.tick_ms * ms)))
-        at_ticks = getattr(scheduler, "slices_at_ticks", False)
-        eevdf = dict(slices_at_ticks=at_ticks, cache_nice_tries=getattr(scheduler, "cache_nice_tries", None),
-                     idle_scan=getattr(scheduler, "idle_scan", "always"),
-                     newidle=getattr(scheduler, "newidle", "always"), seed=seed)
-        if getattr(scheduler, "wakeup", "cfs") == "eevdf":
-            eevdf.update(eevdf=True)
-        if eevdf.get("eevdf") or at_ticks:
-            eevdf.update(ticks)
-        return PerCoreScheduler(env, ncores, migration_cost_ns=int(round(scheduler.migration_cost_ms * ms)),
-                                balance_interval_ns=int(round(scheduler.balance_interval_ms * ms)), **common, **eevdf)
+        return PerCoreScheduler(
+            env, ncores, migration_cost_ns=int(round(scheduler.migration_cost_ms * ms)),
+            balance_interval_ns=int(round(scheduler.balance_interval_ms * ms)),
+            eevdf=getattr(scheduler, "wakeup", "cfs") == "eevdf",
+            base_slice_ns=int(round(base_slice_ms(scheduler, ncores) * ms)), tick_ns=int(round(scheduler.tick_ms * ms)),
+            slices_at_ticks=getattr(scheduler, "slices_at_ticks", False),
+            cache_nice_tries=getattr(scheduler, "cache_nice_tries", None),
+            idle_scan=getattr(scheduler, "idle_scan", "always"), newidle=getattr(scheduler, "newidle", "always"),
+            seed=seed, **common)
     return CpuScheduler(env, ncores, **common)
 
 
