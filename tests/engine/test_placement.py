@@ -1,6 +1,7 @@
 """Per-core runqueues, Linux's placement details: slices noticed at ticks, cache-hot waiters taken
-after failed balances (cache_nice_tries), wake-up placement with SIS_UTIL. Hand-derived timelines,
-times in ms; ticks every 4 ms from time 0, base slice 1.4 ms, migration cost 0.5 ms."""
+after failed balances (cache_nice_tries), wake-up placement with SIS_UTIL, the proportional newly
+idle balance. Hand-derived timelines, times in ms; ticks every 4 ms from time 0, base slice 1.4 ms,
+migration cost 0.5 ms."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import simpy
 
 from rtsim.engine.cpu import PerCoreScheduler, SimThread, make_cpu_scheduler
 from rtsim.platform import Scheduler
+from tests.engine.helpers import const, run
 
 MS = 1_000_000
 
@@ -174,3 +176,21 @@ def test_newidle_counts_like_the_kernel():
     stats = [1023, 700, 512]
     PerCoreScheduler._newidle_count(stats, 2)
     assert stats == [512, 351, 702]  # the 1024th call renews the ratio and halves both counts
+
+
+def test_a_scenario_with_the_placement_rules_is_deterministic():
+    """Three free 7 ms callbacks at 60 Hz on 2 cores under all four rules: the same seed gives the
+    same run, the proportional newly idle balance's draws included; another seed, another run."""
+    sched = {"runqueues": "per_core", "wakeup_granularity_ms": 0, "sleeper_credit_ms": 0, "slices_at_ticks": True,
+             "cache_nice_tries": 1, "idle_scan": "sis_util", "newidle": "proportional"}
+
+    def scenario(seed):
+        return {"name": "rules", "platform": {"cores": 2, "scheduler": sched},
+                "run": {"duration_s": 2.0, "warmup_s": 0.1, "seed": seed},
+                "sources": [{"name": f"s{i}", "topic": f"/t{i}", "rate_hz": 60, "start_ms": 2.5 * i} for i in range(3)],
+                "processes": [{"name": f"p{i}", "nodes": [{"name": f"n{i}", "callbacks": [
+                    {"name": "cb", "subscribe": f"/t{i}", "work": [const(7)]}]}]} for i in range(3)]}
+
+    a, b = run(scenario(3)), run(scenario(3))
+    assert a.callbacks.equals(b.callbacks)
+    assert not a.callbacks["end_ns"].equals(run(scenario(4)).callbacks["end_ns"])
