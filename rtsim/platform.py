@@ -166,8 +166,8 @@ class Scheduler(_Strict):
                            "less the lag, virtual deadlines, the earliest eligible deadline runs, RUN_TO_PARITY, "
                            "slice expiry noticed at scheduler ticks (docs/executors.md, 'EEVDF wake-up')")
     base_slice_ms: float | None = Field(
-        None, gt=0, description="eevdf, slices_at_ticks: the request size (sysctl_sched_base_slice); None = the kernel default "
-                                "0.70 ms x (1 + ilog2(min(cores, 8))) (Linux >= 6.15; 0.75 ms before)")
+        None, gt=0, description="eevdf, slices_at_ticks: the request size (sysctl_sched_base_slice); None = the "
+                                "kernel default 0.70 ms x (1 + ilog2(min(cores, 8))) (Linux >= 6.15; 0.75 ms before)")
     tick_ms: float = Field(
         4.0, gt=0, description="eevdf, slices_at_ticks: scheduler tick period, when a running thread's passed "
                                "deadline (its slice) is noticed "
@@ -177,8 +177,11 @@ class Scheduler(_Strict):
     def _eevdf_per_core(self) -> Scheduler:
         if self.wakeup == "eevdf" and self.runqueues != "per_core":
             raise ValueError("wakeup: eevdf is modelled with runqueues: per_core only")
-        if self.slices_at_ticks and self.runqueues != "per_core":
-            raise ValueError("slices_at_ticks is modelled with runqueues: per_core only")
+        if self.runqueues != "per_core":
+            for name, default in (("slices_at_ticks", False), ("idle_scan", "always"), ("newidle", "always"),
+                                  ("cache_nice_tries", None)):
+                if getattr(self, name) != default:
+                    raise ValueError(f"{name} is modelled with runqueues: per_core only")
         return self
 
 

@@ -130,8 +130,10 @@ def test_the_platform_selects_the_placement_rules():
         True, 1, "sis_util", 10 * MS, 1_400_000)
     plain = make_cpu_scheduler(env, 2, Scheduler(runqueues="per_core"))
     assert (plain.slices_at_ticks, plain.cache_nice_tries, plain.idle_scan) == (False, None, "always")
-    with pytest.raises(ValueError, match="per_core"):
-        Scheduler(slices_at_ticks=True)
+    for field in ({"slices_at_ticks": True}, {"idle_scan": "sis_util"}, {"newidle": "proportional"},
+                  {"cache_nice_tries": 1}):
+        with pytest.raises(ValueError, match=f"{next(iter(field))} is modelled with runqueues: per_core only"):
+            Scheduler(**field)
 
 
 def idle_moments(newidle, cold_every: int, n: int = 3000, seed: int = 5):
