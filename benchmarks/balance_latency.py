@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import json
 import multiprocessing as mp
 import os
 import random
@@ -30,6 +29,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from rtsim.atomic_io import write_json_atomic  # noqa: E402
 
 MS = 1_000_000
 
@@ -145,8 +146,7 @@ def main() -> None:
             print(f"- {label}: median {med} ms, never moved within 1 s: {s['never_moved']}; moved after (ms): "
                   + " ".join(f"{x:.1f}" for x in s["moved_ms"]))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1))
+        write_json_atomic(args.json, out, indent=1)
         print(f"wrote {args.json}", file=sys.stderr)
 
 

@@ -40,6 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.live_validation import point_stats, rel, scenario  # noqa: E402
+from rtsim.atomic_io import write_json_atomic  # noqa: E402
 from rtsim.engine import Simulation  # noqa: E402
 
 #: the models compared, as overrides of the platform file's scheduler and transport sections
@@ -194,13 +195,12 @@ def main() -> None:
              "Diagnostic (not a model):", "", *diagnostic_table(rows)]
     print("\n".join(lines))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"live_file": args.live.name, "sha256": hashlib.sha256(raw).hexdigest(),
-                                         "platform": platform_snapshot(),
-                                         "models": {m: {"scheduler": s, "transport": t} for m, (s, t) in MODELS.items()},
-                                         "diagnostics": {n: {"scheduler": s, "transport": t, "preempt_at_once": a}
-                                                         for n, (s, t, a) in DIAGNOSTICS.items()},
-                                         "rows": rows}, indent=1))
+        write_json_atomic(args.json, {"live_file": args.live.name, "sha256": hashlib.sha256(raw).hexdigest(),
+                                      "platform": platform_snapshot(),
+                                      "models": {m: {"scheduler": s, "transport": t} for m, (s, t) in MODELS.items()},
+                                      "diagnostics": {n: {"scheduler": s, "transport": t, "preempt_at_once": a}
+                                                      for n, (s, t, a) in DIAGNOSTICS.items()},
+                                      "rows": rows}, indent=1)
         print(f"wrote {args.json}", file=sys.stderr)
 
 

@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.live_validation import NICE, scenario  # noqa: E402
+from rtsim.atomic_io import write_json_atomic  # noqa: E402
 
 EVENTS = ("sched:sched_switch", "sched:sched_wakeup", "sched:sched_migrate_task")
 LINE = re.compile(r"^\s*(.+?)\s+(\d+)/(\d+)\s+\[(\d+)\]\s+([\d.]+):\s+(\S+):\s+(.*)$")
@@ -218,8 +219,7 @@ def main() -> None:
         print(f"  {proc}: wait live {lv['wait_ms']:.2f} ms / sim {sm.get('wait_ms', float('nan')):.2f}, "
               f"exec live {lv['exec_ms']:.2f} ms / sim {sm.get('exec_ms', float('nan')):.2f}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(found, indent=1))
+        write_json_atomic(args.json, found, indent=1)
         print(f"wrote {args.json}", file=sys.stderr)
 
 

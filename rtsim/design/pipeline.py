@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from rtsim.atomic_io import write_json_atomic
 from rtsim.design.budget import Budget
 from rtsim.design.cache import GenomeCache, genome_cache_key
 from rtsim.design.ga import BUCKETS, run_search
@@ -80,18 +79,6 @@ class DesignOutcome:
 
 def _key(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _write_json_atomic(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1, sort_keys=True, allow_nan=False, default=_jsonable)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _jsonable(v):
@@ -146,8 +133,9 @@ class StageFile:
         return self.prior_s if self.done else self.prior_s + time.perf_counter() - self.t0
 
     def save(self) -> None:
-        _write_json_atomic(self.path, {"key": self.key, "done": self.done, "items": self.items,
-                                       "elapsed_s": round(self.elapsed_s(), 2)})
+        write_json_atomic(self.path, {"key": self.key, "done": self.done, "items": self.items,
+                                       "elapsed_s": round(self.elapsed_s(), 2)},
+                          indent=1, sort_keys=True, allow_nan=False, default=_jsonable)
 
 
 def _onset_criteria():

@@ -409,10 +409,15 @@ class Simulation:
         if sending is not None:
             sending.succeed(msg)
         if received:
-            work, rest = self._receive_cost(nbytes)
-            for subs in received.values():
-                subs[0].process.inbox.put((msg, subs, work, rest))
+            self._hand_to_receivers(msg, received, nbytes)
         return msg
+
+    def _hand_to_receivers(self, item, targets: dict[int, list[CallbackRt]], nbytes: int) -> None:
+        """Queue ``item`` (the message, or the event it will be handed over by) for the receive
+        thread of every target process, with the receive cost of ``nbytes``."""
+        work, rest = self._receive_cost(nbytes)
+        for subs in targets.values():
+            subs[0].process.inbox.put((item, subs, work, rest))
 
     def _receive_cost(self, nbytes: int) -> tuple[int, int]:
         """(receive CPU ns, the rest of the inter-process latency ns) of one message."""
@@ -434,9 +439,7 @@ class Simulation:
         if not targets:
             return None
         sending = self.env.event()
-        work, rest = self._receive_cost(nbytes)
-        for subs in targets.values():
-            subs[0].process.inbox.put((sending, subs, work, rest))
+        self._hand_to_receivers(sending, targets, nbytes)
         return sending
 
     def _start_receivers(self) -> None:

@@ -374,7 +374,7 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
         ("scheduler.quantum_ms", "median run length of two spinning processes sharing one core"),
     ]:
         prov[key] = {"kind": "measured", "source": f"{source}: {what} ({when})"}
-    if "receive" in t and tr.get("receive") is not None:
+    if tr.get("receive") is not None:
         prov["transport.receive"] = {"kind": "measured", "source": (
             f"{source}: live pipe transport, the subscribing process's receiver thread CPU time per message "
             f"(wait, read, decode, hand-over), 64 B..1 MiB, linear fit ({when})")}

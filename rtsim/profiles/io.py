@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from rtsim.atomic_io import atomic_open
 from rtsim.errors import InputError
 
 SCHEMA_VERSION = 1
@@ -160,16 +159,9 @@ def save_profile(path: str | Path, metadata: dict, samples: pd.DataFrame) -> Pat
     header = MAGIC + json.dumps(_jsonable(meta), sort_keys=False, allow_nan=False, separators=(",", ":"))
     if "\n" in header:  # json.dumps escapes newlines inside strings; keep this an invariant
         raise AssertionError("metadata header spans lines")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(header + "\n")
-            samples[cols].to_csv(fh, index=False, float_format="%.6g", lineterminator="\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, newline="") as fh:
+        fh.write(header + "\n")
+        samples[cols].to_csv(fh, index=False, float_format="%.6g", lineterminator="\n")
     return path
 
 
