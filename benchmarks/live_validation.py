@@ -16,7 +16,6 @@ Writes docs/live-validation.md, docs/live-validation-*.png and benchmarks/result
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -28,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from rtsim.atomic_io import write_json_atomic  # noqa: E402
 from rtsim.engine import simulate  # noqa: E402
 from rtsim.live.calibrate import measure_background  # noqa: E402
 from rtsim.live.results import live_result  # noqa: E402
@@ -236,15 +236,16 @@ def write_report(study: dict, out_md: Path, cmd: str) -> None:
     import matplotlib.pyplot as plt
 
     res = study["results"]
+    plat = study.get("platform") or {}
     lines = ["# Live against simulated (issue 7)", "",
              f"Produced by `{cmd}` in {study['wall_s'] / 60:.1f} min on `{study['host']}` "
              f"({study['cpu']}), load average before/after {study['load_before']:.2f} / {study['load_after']:.2f} "
              f"(2 cores shared with other developers). Platform `{PLATFORM}` "
              "(profiles/platforms/x86-dev-live.yaml, from `rtsim calibrate`"
              + (", run just before the study" if study.get("calibrated_first") else "") + "; scheduler "
-             + ", ".join(f"{k} {v}" for k, v in (study.get("platform") or {}).get("scheduler", {}).items()
+             + ", ".join(f"{k} {v}" for k, v in plat.get("scheduler", {}).items()
                          if k in ("runqueues", "wakeup", "wakeup_granularity_ms"))
-             + ("; a receive thread per subscribing process" if ((study.get("platform") or {}).get("transport") or {}).get("receive") else "")
+             + ("; a receive thread per subscribing process" if (plat.get("transport") or {}).get("receive") else "")
              + "). Live runs at nice "
              f"{NICE} (so that other users' CPU-bound programs barely reach them; the background probe, "
              "at the same niceness, measures what does and the simulation includes it). Each live point ran "
@@ -362,7 +363,7 @@ def main() -> None:
         (" --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "")
     results_dir = ROOT / "benchmarks" / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
-    (results_dir / (args.out.stem + ".json")).write_text(json.dumps(study, indent=1))
+    write_json_atomic(results_dir / (args.out.stem + ".json"), study, indent=1)
     write_report(study, args.out, cmd)
     print(f"wrote {args.out} and {results_dir / (args.out.stem + '.json')}")
 
