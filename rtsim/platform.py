@@ -159,6 +159,11 @@ class Scheduler(_Strict):
         None, ge=0, description="per_core: after more than this many periodic balances in a row that found only "
                                 "cache-hot waiters, an idle core takes a hot one anyway (Linux sd->cache_nice_tries: "
                                 "1 for CPUs sharing a last-level cache); None = a hot waiter is never taken")
+    wake_pack: float | None = Field(
+        None, gt=0, le=1, description="per_core: vCPU packing of a guest kernel (sched_vcpu_pack): a thread woken by "
+                                      "another goes to the waker's core, busy or idle, when that core's utilisation "
+                                      "plus its own (running-time averages, 32 ms half-life) is below this fraction; "
+                                      "None = off (Linux as released)")
     wakeup: Literal["cfs", "eevdf"] = Field(
         "cfs", description="SCHED_OTHER wake-up and slice rules: 'cfs' = a waking thread preempts one whose virtual "
                            "runtime is ahead by more than wakeup_granularity_ms, slices of quantum_ms; 'eevdf' = Linux "
@@ -179,7 +184,7 @@ class Scheduler(_Strict):
             raise ValueError("wakeup: eevdf is modelled with runqueues: per_core only")
         if self.runqueues != "per_core":
             for name, default in (("slices_at_ticks", False), ("idle_scan", "always"), ("newidle", "always"),
-                                  ("cache_nice_tries", None)):
+                                  ("cache_nice_tries", None), ("wake_pack", None)):
                 if getattr(self, name) != default:
                     raise ValueError(f"{name} is modelled with runqueues: per_core only")
         return self

@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T01:31:09+00:00)'
+      1] at 2026-12-15T02:57:11+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       one-way latency 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T01:31:09+00:00)'
+      at 2026-12-15T02:57:11+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
       time of a live pipe send, 64 B..1 MiB, linear fit (rtsim calibrate on vm cores
-      [0, 1] at 2026-12-15T01:31:09+00:00)'
+      [0, 1] at 2026-12-15T02:57:11+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T01:31:09+00:00)'
+      at 2026-12-15T02:57:11+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -78,13 +78,13 @@ provenance:
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
       decode, hand-over), 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T01:31:09+00:00)'
+      1] at 2026-12-15T02:57:11+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 73.3 us (median, p90 92.5) after its timer,
-      0.5 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
-      vm cores [0, 1] at 2026-12-15T01:31:09+00:00)'
+      ms on a core where another spins ran 67.8 us (median, p90 71.3) after its timer,
+      0.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
+      vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
@@ -116,33 +116,44 @@ provenance:
       sched traces of live OF Chain-MT at 141 and 129 Hz, a core going idle with a
       cold executor thread waiting on the other pulled it at once in 28 % and 2 %
       of those moments'
+  scheduler.wake_pack:
+    kind: measured
+    source: 'this guest kernel packs virtual CPUs (sched_vcpu_pack=15 on its command
+      line and in /proc/sys/kernel/sched_vcpu_pack; not in Linux as released): a reader
+      woken by a writer alone on its CPU stays there while the other CPU idles if
+      that CPU is little used (benchmarks/wake_pack.py, benchmarks/results/wake-pack.json:
+      98.5 % of wake-ups at a writer running 0.643 of the time, kernel cfs_rq util
+      0.666; 75 % at 0.655, util 0.697; 2 % at 0.684, util 0.717); in perf sched traces
+      of live OF Chain-MT at 57 Hz, wake-ups by a waker alone on its CPU went there
+      in 31 % of those with the other CPU idle, by a waker with another thread runnable
+      beside it in 1 %'
 executor:
-  wakeup_us: 34.34
-  rclcpp_wait_us: 106.02
-  rclcpp_dispatch_us: 6.93
-  rclpy_wait_us: 106.02
-  rclpy_dispatch_us: 6.93
+  wakeup_us: 17.77
+  rclcpp_wait_us: 36.74
+  rclcpp_dispatch_us: 6.8
+  rclpy_wait_us: 36.74
+  rclpy_dispatch_us: 6.8
 transport:
   inter_process:
-    fixed_us: 128.171
-    per_kib_us: 0.72939
+    fixed_us: 49.053
+    per_kib_us: 0.35508
   intra_process:
-    fixed_us: 0.801
+    fixed_us: 0.42
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 61.264
-      per_kib_us: 0.33361
+      fixed_us: 24.972
+      per_kib_us: 0.15255
     rclpy:
-      fixed_us: 61.264
-      per_kib_us: 0.33361
+      fixed_us: 24.972
+      per_kib_us: 0.15255
   deserialize: {}
   receive:
-    fixed_us: 96.472
-    per_kib_us: 0.39329
+    fixed_us: 33.991
+    per_kib_us: 0.20265
   receive_gil: true
 scheduler:
-  quantum_ms: 3.941
+  quantum_ms: 3.981
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
@@ -152,3 +163,4 @@ scheduler:
   cache_nice_tries: 1
   idle_scan: sis_util
   newidle: proportional
+  wake_pack: 0.7

@@ -56,6 +56,11 @@ class SimThread:
     vlag: int = 0
     vprot: int = 0
     tick_seen: int = 0
+    #: per_core wake_pack: the thread that woke it (set by the waker, taken at its next wake-up) and
+    #: its utilisation (running-time average with PELT's half-life) as of ``util_at``
+    waker: SimThread | None = None
+    util: float = 0.0
+    util_at: int = 0
 
     @property
     def rank(self) -> int:
@@ -332,6 +337,7 @@ class CpuScheduler:
 
 
 RT_QUEUE = -2  # Job.queue of a waiting SCHED_FIFO job (per_core)
+PELT_HALF_LIFE_NS = 32_000_000  # Linux's utilisation average halves every 32 ms
 
 
 @dataclass
@@ -375,6 +381,11 @@ class PerCoreScheduler(CpuScheduler):
       found only cache-hot waiters count as failed; once more than this many failed in a row, the
       next one takes a hot waiter anyway (``can_migrate_task``: ``nr_balance_failed >
       cache_nice_tries``). A pull, or a balance that finds nothing to take, resets the count.
+    - ``wake_pack`` (a guest kernel's vCPU packing, ``sched_vcpu_pack``; None: off): a CFS thread
+      woken by another thread goes to the waker's core, busy or idle, if the utilisation of that
+      core (of the threads last there, as Linux sums the utilisation of the tasks attached to a
+      runqueue) plus its own is below ``wake_pack``; it then queues there even while another core
+      idles, so that idle virtual CPUs stay halted. Otherwise the rules above place it.
 
     SCHED_FIFO threads keep the global semantics of :class:`CpuScheduler` (Linux pushes and pulls
     real-time tasks so that the highest priorities run wherever they are allowed): they wait in one
@@ -408,6 +419,10 @@ class PerCoreScheduler(CpuScheduler):
     overloaded: bool = field(init=False, default=False)
     newidle_pulls: int = field(init=False, default=0)
     _rng: random.Random = field(init=False)
+    #: wake-ups onto the waker's core: the utilisation bound (None: off), threads seen, packings
+    wake_pack: float | None = None
+    threads: dict = field(init=False, default_factory=dict)
+    packed: int = field(init=False, default=0)
 
     def __post_init__(self):
         super().__post_init__()
@@ -438,6 +453,7 @@ class PerCoreScheduler(CpuScheduler):
 
     def _arrive(self, job: Job) -> None:
         th = job.thread
+        waker, th.waker = th.waker, None
         kept = self._take_reserved(th)
         if kept is not None:
             if not self.eevdf:  # eevdf: it never slept, keeps its virtual runtime and deadline
@@ -445,13 +461,20 @@ class PerCoreScheduler(CpuScheduler):
             self._start(job, kept[0], slice_end=kept[1])
             return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
-        core = self._idle_core_for(th, idle) if idle else None
+        packed = self._pack_core(th, waker) if self.wake_pack is not None else None
+        if packed is not None:
+            self.packed += 1
+            core = packed if packed in idle else None
+        else:
+            core = self._idle_core_for(th, idle) if idle else None
         if core is not None:
             self._place(th, core)
             self._start(job, core)
             return
         if self.eevdf and th.rank == 0:
-            self._arrive_eevdf(job)
+            self._arrive_eevdf(job, packed)
+            if packed is not None:
+                self._want_balance()
             return
         if th.rank > 0:
             victim = self._victim_for(job)
@@ -465,7 +488,10 @@ class PerCoreScheduler(CpuScheduler):
             self._start(job, core)
             self._want_balance()
             return
-        core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+        if packed is not None:
+            core = packed
+        else:
+            core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
         self._place(th, core)
         cur = self.running[core]  # None: reserved for a thread going on in this instant
         if cur is not None and cur.thread.rank == 0 and \
@@ -480,6 +506,33 @@ class PerCoreScheduler(CpuScheduler):
         self.overloaded = True
         if cur is not None and cur.thread.rank == 0 and cur.slice_end == math.inf:
             self._arm_slice(cur, self._slice_end(cur))
+        if packed is not None:
+            self._want_balance()
+
+    def _pack_core(self, th: SimThread, waker: SimThread | None) -> int | None:
+        """``wake_pack``: the waker's core if ``th`` (a CFS thread) may run there, nothing else runs
+        or waits there, and that core's utilisation with ``th``'s own added is below the bound;
+        else None."""
+        if waker is None or th.rank > 0:
+            return None
+        core = next((j.core for j in self.running if j is not None and j.thread is waker), waker.last_core)
+        cur = self.running[core] if core >= 0 else None
+        if core not in th.allowed or self.rq[core] or (cur is not None and cur.thread is not waker):
+            return None  # only onto a core where the waker is alone (Linux: nr_running <= 1)
+        self.threads[id(th)] = th
+        self.threads[id(waker)] = waker
+        load = sum(self._thread_util(t) for t in self.threads.values() if t.last_core == core and t is not th)
+        return core if load + self._thread_util(th) < self.wake_pack else None
+
+    def _thread_util(self, th: SimThread, update: bool = False) -> float:
+        """``th``'s utilisation now: its running time averaged with PELT's half-life."""
+        now = self.env.now
+        decay = 0.5 ** ((now - th.util_at) / PELT_HALF_LIFE_NS)
+        running = any(j is not None and j.thread is th for j in self.running)
+        util = th.util * decay + (1.0 - decay if running else 0.0)
+        if update:
+            th.util, th.util_at = util, now
+        return util
 
     def _slice_end(self, job: Job) -> float:
         """When the running ``job``'s slice ends, others now waiting on its core: a quantum from now,
@@ -511,7 +564,7 @@ class PerCoreScheduler(CpuScheduler):
     def _util_now(self, core: int) -> float:
         """The core's utilisation: its running time averaged with PELT's 32 ms half-life, to now."""
         now = self.env.now
-        decay = 0.5 ** ((now - self.util_at[core]) / 32_000_000)
+        decay = 0.5 ** ((now - self.util_at[core]) / PELT_HALF_LIFE_NS)
         busy = self.running[core] is not None
         self.util[core] = self.util[core] * decay + (1.0 - decay if busy else 0.0)
         self.util_at[core] = now
@@ -564,6 +617,9 @@ class PerCoreScheduler(CpuScheduler):
         job.queue = -1
         if self.idle_scan != "always" and self.running[core] is None:
             self._util_now(core)  # the idle time up to now
+        if self.wake_pack is not None:
+            self.threads[id(job.thread)] = job.thread
+            self._thread_util(job.thread, update=True)  # its time off a core up to now
         now = self._begin(job, core)
         if self.eevdf:
             if job.thread.rank == 0:
@@ -579,6 +635,8 @@ class PerCoreScheduler(CpuScheduler):
     def _stop(self, job: Job) -> None:
         if self.idle_scan != "always" and job.core >= 0:
             self._util_now(job.core)  # the running time up to now
+        if self.wake_pack is not None and job.core >= 0:
+            self._thread_util(job.thread, update=True)  # its running time up to now
         if self.eevdf and job.thread.rank == 0 and job.core >= 0:
             self._update_curr(job)
         super()._stop(job)
@@ -825,12 +883,14 @@ class PerCoreScheduler(CpuScheduler):
             return cur
         return best
 
-    def _arrive_eevdf(self, job: Job) -> None:
-        """A waking CFS thread with no idle core: it queues on its core (placed with its lag), and
-        preempts (check_preempt_wakeup_fair) if update_curr reschedules the running thread (its
-        deadline passed, or it is no longer protected) and the pick is not the running thread."""
+    def _arrive_eevdf(self, job: Job, core: int | None = None) -> None:
+        """A waking CFS thread with no idle core (or packed onto ``core``): it queues on its core
+        (placed with its lag), and preempts (check_preempt_wakeup_fair) if update_curr reschedules
+        the running thread (its deadline passed, or it is no longer protected) and the pick is not
+        the running thread."""
         th = job.thread
-        core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+        if core is None:
+            core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
         self._place_eevdf(th, core)
         job.queue = core
         self.rq[core].append(job)
@@ -938,7 +998,7 @@ def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_sl
             slices_at_ticks=getattr(scheduler, "slices_at_ticks", False),
             cache_nice_tries=getattr(scheduler, "cache_nice_tries", None),
             idle_scan=getattr(scheduler, "idle_scan", "always"), newidle=getattr(scheduler, "newidle", "always"),
-            seed=seed, **common)
+            wake_pack=getattr(scheduler, "wake_pack", None), seed=seed, **common)
     return CpuScheduler(env, ncores, **common)
 
 

@@ -60,6 +60,7 @@ class ExecutorBase:
             self.wait_ns, self.dispatch_ns = ms_to_ns(costs.rclcpp_wait_us / 1000), ms_to_ns(costs.rclcpp_dispatch_us / 1000)
         self.wakeup_ns = ms_to_ns(costs.wakeup_us / 1000)
         self._wake = None
+        self._waker = None  # the thread whose delivery or release ends the current wait
         self.order_key = self._order_key()
 
     def _order_key(self):
@@ -79,8 +80,9 @@ class ExecutorBase:
         out.sort(key=self.order_key)
         return out
 
-    def block(self, excluded=None):
-        """Generator: sleep until a delivery, a group release or the next timer of the wait set."""
+    def block(self, excluded=None, thread=None):
+        """Generator: sleep until a delivery, a group release or the next timer of the wait set;
+        ``thread`` (the one that sleeps) learns who woke it."""
         ev = self._wake = self.env.event()
         now = self.env.now
         nxt = None
@@ -94,16 +96,20 @@ class ExecutorBase:
             to.callbacks.append(lambda _e, w=ev: w.triggered or w.succeed())
         yield ev
         self._wake = None
+        if thread is not None:
+            thread.waker, self._waker = self._waker, None
         if self.wakeup_ns:
             yield self.env.timeout(self.wakeup_ns)
 
-    def notify(self) -> None:
+    def notify(self, waker=None) -> None:
+        """End the current wait; ``waker``: the thread that ends it (None: a timer)."""
         ev = self._wake
         if ev is not None and not ev.triggered:
+            self._waker = waker
             ev.succeed()
 
-    def on_delivery(self, handle: CallbackRt) -> None:
-        self.notify()
+    def on_delivery(self, handle: CallbackRt, waker=None) -> None:
+        self.notify(waker)
 
     # -- running one callback -------------------------------------------------------------------
 
@@ -136,7 +142,7 @@ class SingleThreaded(ExecutorBase):
             if not window:
                 ready = self.ready()
                 while not ready:
-                    yield from self.block()
+                    yield from self.block(thread=self.thread)
                     ready = self.ready()
                 window.extend(ready)
                 overhead += self.wait_ns
@@ -187,7 +193,7 @@ class MultiThreaded(ExecutorBase):
 
                 ready = self.ready(excluded)
                 if not ready:
-                    yield from self.block(excluded)
+                    yield from self.block(excluded, thread)
                     ready = self.ready(excluded)
                 self.snapshot = ready
                 overhead += self.wait_ns
@@ -203,7 +209,7 @@ class MultiThreaded(ExecutorBase):
                 yield from self.execute(thread, handle, overhead + self.dispatch_ns)
             if handle.group.exclusive:
                 handle.group.taken = False
-            self.notify()  # the interrupt guard condition: the waiting thread rebuilds its wait set
+            self.notify(thread)  # the interrupt guard condition: the waiting thread rebuilds its wait set
 
 
 class EventsExecutor(ExecutorBase):
@@ -217,9 +223,9 @@ class EventsExecutor(ExecutorBase):
         for t in self.timers:
             self.env.process(self._timer(t))
 
-    def on_delivery(self, handle):
+    def on_delivery(self, handle, waker=None):
         self.queue.append((handle, None))
-        self.notify()
+        self.notify(waker)
 
     def _timer(self, t: CallbackRt):
         while True:
@@ -235,6 +241,7 @@ class EventsExecutor(ExecutorBase):
                 ev = self._wake = self.env.event()
                 yield ev
                 self._wake = None
+                self.thread.waker, self._waker = self._waker, None
                 if self.wakeup_ns:
                     yield self.env.timeout(self.wakeup_ns)
             handle, release = self.queue.popleft()
@@ -266,7 +273,7 @@ class RclpyMultiThreaded(ExecutorBase):
         while True:
             ready = self.ready(self._excluded)
             while not ready:
-                yield from self.block(self._excluded)
+                yield from self.block(self._excluded, self.dispatcher)
                 ready = self.ready(self._excluded)
             yield from self.sim.cpu_work(self.dispatcher, self.proc, self.wait_ns, True, "executor")
             for h in ready:
@@ -277,13 +284,15 @@ class RclpyMultiThreaded(ExecutorBase):
                 yield from self.sim.cpu_work(self.dispatcher, self.proc, self.dispatch_ns, True, "executor")
                 self.tasks.append(h)
                 if self.idle:
-                    self.idle.popleft().succeed()
+                    ev, worker = self.idle.popleft()
+                    worker.waker = self.dispatcher
+                    ev.succeed()
 
     def work(self, thread):
         while True:
             while not self.tasks:
                 ev = self.env.event()
-                self.idle.append(ev)
+                self.idle.append((ev, thread))
                 yield ev
             h = self.tasks.popleft()
             if h.kind == "timer":
@@ -293,4 +302,4 @@ class RclpyMultiThreaded(ExecutorBase):
                 yield from self.execute(thread, h, 0)
             h.in_flight = False
             h.group.active -= 1
-            self.notify()
+            self.notify(thread)

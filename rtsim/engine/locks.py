@@ -24,9 +24,18 @@ class FifoLock:
             self.waiters.append((owner, ev))
         return ev
 
+    def try_acquire(self, owner) -> bool:
+        """Take the lock now if it is free (an uncontended acquire costs no simulated step)."""
+        if self.holder is None and not self.waiters:
+            self.holder = owner
+            return True
+        return False
+
     def release(self) -> None:
         if self.waiters:
             owner, ev = self.waiters.popleft()
+            if hasattr(owner, "waker"):  # a simulated thread: the releaser wakes it
+                owner.waker = self.holder
             self.holder = owner
             ev.succeed()
         else:

@@ -378,10 +378,11 @@ class Simulation:
             k += 1
 
     def publish_message(self, topic: str, nbytes: int, payload: str, publisher: str, origins: dict,
-                        proc: ProcessRt | None, sending: simpy.Event | None = None) -> Message:
+                        proc: ProcessRt | None, sending: simpy.Event | None = None,
+                        thread: SimThread | None = None) -> Message:
         """Create a message and deliver it to every subscription (after the transport latency).
         ``sending``: the receive threads were woken when the send began (:meth:`_begin_send`); they
-        get the message now."""
+        get the message now. ``thread``: the publishing thread (None: a source's timer)."""
         now = self.env.now
         if topic in self.chain_topics:
             origins = dict(origins)
@@ -402,22 +403,27 @@ class Simulation:
             cost = transport.intra_process if intra else transport.inter_process
             latency = ms_to_ns(cost.us(nbytes) / 1000.0)
             if latency <= 0:
-                self._deliver(sub, msg, not intra)
+                self._deliver(sub, msg, not intra, thread)
             else:
                 ev = self.env.timeout(latency)
-                ev.callbacks.append(lambda _e, s=sub, m=msg, mw=not intra: self._deliver(s, m, mw))
+                ev.callbacks.append(lambda _e, s=sub, m=msg, mw=not intra: self._deliver(s, m, mw, thread))
         if sending is not None:
             sending.succeed(msg)
         if received:
-            self._hand_to_receivers(msg, received, nbytes)
+            self._hand_to_receivers(msg, received, nbytes, thread)
         return msg
 
-    def _hand_to_receivers(self, item, targets: dict[int, list[CallbackRt]], nbytes: int) -> None:
+    def _hand_to_receivers(self, item, targets: dict[int, list[CallbackRt]], nbytes: int,
+                           waker: SimThread | None) -> None:
         """Queue ``item`` (the message, or the event it will be handed over by) for the receive
-        thread of every target process, with the receive cost of ``nbytes``."""
+        thread of every target process, with the receive cost of ``nbytes``; ``waker`` (the
+        sending thread) wakes a receive thread that waits."""
         work, rest = self._receive_cost(nbytes)
         for subs in targets.values():
-            subs[0].process.inbox.put((item, subs, work, rest))
+            proc = subs[0].process
+            if proc.inbox.get_queue:  # its receive thread sleeps: the send wakes it
+                proc.receiver.waker = waker
+            proc.inbox.put((item, subs, work, rest))
 
     def _receive_cost(self, nbytes: int) -> tuple[int, int]:
         """(receive CPU ns, the rest of the inter-process latency ns) of one message."""
@@ -425,7 +431,7 @@ class Simulation:
         work = ms_to_ns(transport.receive.us(nbytes) / 1000.0)
         return work, max(0, ms_to_ns(transport.inter_process.us(nbytes) / 1000.0) - work)
 
-    def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt) -> simpy.Event | None:
+    def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt, thread: SimThread) -> simpy.Event | None:
         """With receive threads: a send to another process wakes its receive thread as the send
         begins (the reader of a socket or pipe is woken by the first bytes and copies while the
         writer writes), so the receive work competes with the sender's serialisation. Returns the
@@ -439,7 +445,7 @@ class Simulation:
         if not targets:
             return None
         sending = self.env.event()
-        self._hand_to_receivers(sending, targets, nbytes)
+        self._hand_to_receivers(sending, targets, nbytes, thread)
         return sending
 
     def _start_receivers(self) -> None:
@@ -478,12 +484,12 @@ class Simulation:
 
     def _deliver_received(self, msg: Message, subs: list[CallbackRt]) -> None:
         for sub in subs:
-            self._deliver(sub, msg, True)
+            self._deliver(sub, msg, True, sub.process.receiver)
 
     def needs_middleware(self, topic: str, proc: ProcessRt) -> bool:
         return any(not (s.process is proc and proc.spec.intra_process) for s in self.subs_by_topic.get(topic, ()))
 
-    def _deliver(self, sub: CallbackRt, msg: Message, via_middleware: bool) -> None:
+    def _deliver(self, sub: CallbackRt, msg: Message, via_middleware: bool, waker: SimThread | None = None) -> None:
         now = self.env.now
         dropped = sub.buffer.push(Delivery(msg, now, via_middleware))
         self.records.deliveries.append((msg.topic, msg.msg_id, sub.key, now, 1))
@@ -493,7 +499,7 @@ class Simulation:
                 o = dropped.msg.origins.get(ch.from_topic)
                 if o is not None:
                     ch.lost.add(o)
-        sub.process.executor.on_delivery(sub)
+        sub.process.executor.on_delivery(sub, waker)
 
     # -- work -------------------------------------------------------------------------------------
 
@@ -507,7 +513,7 @@ class Simulation:
         remaining = ns
         lock = proc.gil
         while remaining > 0:
-            if lock.holder is not thread:
+            if lock.holder is not thread and not lock.try_acquire(thread):
                 yield lock.acquire(thread)
             chunk = min(remaining, GIL_SWITCH_NS)
             yield self.cpu.execute(thread, chunk, label)
@@ -574,9 +580,9 @@ class Simulation:
             if self.needs_middleware(topic, proc):
                 ser = ms_to_ns(transport.serialize_us(proc.spec.runtime, payload, nbytes) / 1000.0)
                 if ser:
-                    sending = self._begin_send(topic, nbytes, proc)
+                    sending = self._begin_send(topic, nbytes, proc, thread)
                     yield from self.cpu_work(thread, proc, ser, proc.rclpy, cb.key)
-            self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending)
+            self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending, thread)
         end = env.now
         self.records.callbacks.append((proc.name, cb.node, cb.name, cb.key, thread.name, cb.trigger, ready_ns,
                                        start, end, thread.cpu_ns - cpu0, msg.msg_id if msg is not None else -1))
