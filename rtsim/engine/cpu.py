@@ -382,10 +382,11 @@ class PerCoreScheduler(CpuScheduler):
       next one takes a hot waiter anyway (``can_migrate_task``: ``nr_balance_failed >
       cache_nice_tries``). A pull, or a balance that finds nothing to take, resets the count.
     - ``wake_pack`` (a guest kernel's vCPU packing, ``sched_vcpu_pack``; None: off): a CFS thread
-      woken by another thread goes to the waker's core, busy or idle, if the utilisation of that
-      core (of the threads last there, as Linux sums the utilisation of the tasks attached to a
-      runqueue) plus its own is below ``wake_pack``; it then queues there even while another core
-      idles, so that idle virtual CPUs stay halted. Otherwise the rules above place it.
+      woken by another thread goes to the waker's core, busy or idle, if the waker is alone there
+      (nothing else running or queued) and the utilisation of that core (of the threads last
+      there, as Linux sums the utilisation of the tasks attached to a runqueue) plus its own is
+      below ``wake_pack``; it then queues there even while another core idles, so that idle
+      virtual CPUs stay halted. Otherwise the rules above place it.
 
     SCHED_FIFO threads keep the global semantics of :class:`CpuScheduler` (Linux pushes and pulls
     real-time tasks so that the highest priorities run wherever they are allowed): they wait in one
