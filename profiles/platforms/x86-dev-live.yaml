@@ -105,10 +105,10 @@ provenance:
   scheduler.idle_scan:
     kind: derived
     source: SIS_UTIL is on (sysctl_sched_features bit 15) and select_idle_sibling
-      tries prev, recent_used_cpu, then a utilisation-limited scan; in perf sched
-      traces of live OF Chain-MT at 57 Hz, receive threads woken with their previous
-      core busy and the other idle stayed on the busy core in 130 of 143 wake-ups
-      per second
+      tries prev, recent_used_cpu, then a utilisation-limited scan; the stays of receive
+      threads on a busy core in live OF Chain-MT at 57 Hz (130 of 143 a second) are
+      this kernel's vCPU packing (scheduler.wake_pack), not the scan (utilisation 0.54
+      there)
   scheduler.newidle:
     kind: derived
     source: 'NI_RANDOM is on (sysctl_sched_features bit 26; "sched/fair: Proportional
