@@ -150,3 +150,18 @@ def test_an_uncontended_lock_is_taken_at_once():
     lock.release()  # to c
     lock.release()
     assert lock.holder is None and lock.try_acquire("d")
+
+
+def test_the_benchmarks_model_side_packs_below_the_bound_only():
+    """benchmarks/wake_pack.py's model of its own loop (a writer busy 2 ms per cycle, then a gap):
+    below the bound every counted wake-up stays on the writer's core, above it none."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+    from benchmarks.wake_pack import model_point
+
+    sched = Scheduler(runqueues="per_core", wake_pack=0.7, wakeup_granularity_ms=0, sleeper_credit_ms=0)
+    assert model_point(sched, 0.9, 300)["on_writer_core"] == 1.0  # the writer at 2/2.9 = 0.69
+    assert model_point(sched, 0.8, 300)["on_writer_core"] == 0.0  # at 2/2.8 = 0.71
+    assert model_point(Scheduler(runqueues="per_core"), 4.0, 300)["on_writer_core"] == 0.0  # no packing
