@@ -1,14 +1,16 @@
 """Where a thread woken by a writer goes while another core idles: this host's kernel against the model.
 
-Live: a writer process on CPU 0 loops: sleep ``gap`` ms, spin 1 ms, write to a pipe, spin 1 ms. A
-reader process waits on the pipe; before each wait it is moved to CPU 0 and given both CPUs back
-(affinity {0} then {0, 1}), so its previous CPU is the writer's, busy, while CPU 1 idles. Each
-wake-up records the CPU the reader runs on. A plain Linux kernel sends it to the idle CPU 1
-(``select_idle_sibling``); a kernel that packs virtual CPUs (``/proc/sys/kernel/sched_vcpu_pack``)
-keeps it on the writer's CPU while that CPU's utilisation is low. The writer's utilisation is its
-CPU time over wall time; with /sys/kernel/debug/sched/debug readable (root, debugfs), also the
-kernel's own figure, CPU 0's ``cfs_rq`` ``util_avg`` / 1024, sampled every 50 ms. The first third of
-the wake-ups, while the averages settle, is not counted.
+Live (``rtsim.live.wake_pack``, which ``rtsim calibrate`` runs too): a writer process on CPU 0 loops:
+sleep ``gap`` ms, spin 1 ms, write to a pipe, spin 1 ms. A reader process waits on the pipe; before
+each wait it is moved to CPU 0 and given both CPUs back (affinity {0} then {0, 1}), so its previous
+CPU is the writer's, busy, while CPU 1 idles. Each wake-up records the CPU the reader runs on. A
+plain Linux kernel sends it to the idle CPU 1 (``select_idle_sibling``); a kernel that packs virtual
+CPUs (``/proc/sys/kernel/sched_vcpu_pack``) keeps it on the writer's CPU while that CPU's
+utilisation is low. The writer's utilisation is its CPU time over wall time; with
+/sys/kernel/debug/sched/debug readable (root, debugfs), also the kernel's own figure, CPU 0's
+``cfs_rq`` ``util_avg`` / 1024, sampled every 50 ms. The first third of the wake-ups, while the
+averages settle, is not counted. The bound estimated from the sweep is what ``rtsim calibrate``
+would set as ``scheduler.wake_pack``.
 
 Model: the same loop in rtsim's per-core scheduler with the platform's scheduler section (default
 profiles/platforms/x86-dev-live.yaml): the share of wake-ups on the writer's core at each gap.
@@ -21,99 +23,18 @@ Linux needs two CPUs (0 and 1) for the live part. Absolute figures hold for this
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
-import re
 import sys
-import threading
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rtsim.atomic_io import write_json_atomic  # noqa: E402
+from rtsim.live.wake_pack import GAPS_MS, PACK_SYSCTL, SPIN_MS, estimate_bound, live_point, warmup  # noqa: E402
 
 MS = 1_000_000
-GAPS_MS = (0.0, 0.6, 0.8, 0.9, 1.0, 2.0, 4.0)
-SPIN_MS = 1.0  # before and after each write
 READ_US = 20  # the reader's work after each wake-up (model)
-SCHED_DEBUG = Path("/sys/kernel/debug/sched/debug")
-CFS_UTIL = re.compile(r"cfs_rq\[(\d+)\]:/\n(?:  \..*\n)*?  \.util_avg\s+: (\d+)\n")
-
-
-def _spin(seconds: float) -> None:
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        pass
-
-
-def warmup(n: int) -> int:
-    """Wake-ups not counted while utilisation averages settle (a third)."""
-    return n // 3
-
-
-def _reader(rfd: int, ready_w: int, n: int, out_w: int) -> None:
-    getcpu = ctypes.CDLL(None).sched_getcpu
-    on_writer = 0
-    for i in range(n):
-        os.sched_setaffinity(0, {0})
-        os.sched_setaffinity(0, {0, 1})
-        os.write(ready_w, b"r")
-        os.read(rfd, 1)
-        on_writer += getcpu() == 0 and i >= warmup(n)
-    os.write(out_w, on_writer.to_bytes(4, "little"))
-    os._exit(0)
-
-
-def _kernel_util_sampler(samples: list, stop: threading.Event) -> None:
-    while not stop.wait(0.05):
-        try:
-            found = dict(CFS_UTIL.findall(SCHED_DEBUG.read_text()))
-        except OSError:
-            return
-        if "0" in found:
-            samples.append(int(found["0"]) / 1024)
-
-
-def live_point(gap_ms: float, n: int) -> dict:
-    """``n`` wake-ups at one gap: the share on the writer's CPU and the writer's utilisation."""
-    rfd, wfd = os.pipe()
-    ready_r, ready_w = os.pipe()
-    out_r, out_w = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        try:
-            _reader(rfd, ready_w, n, out_w)
-        finally:
-            os._exit(1)
-    old = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {0})
-    samples: list[float] = []
-    stop = threading.Event()
-    sampler = threading.Thread(target=_kernel_util_sampler, args=(samples, stop), daemon=True)
-    sampler.start()
-    try:
-        wall0, cpu0 = time.monotonic(), time.thread_time()
-        for _ in range(n):
-            os.read(ready_r, 1)
-            if gap_ms:
-                time.sleep(gap_ms / 1000)
-            _spin(SPIN_MS / 1000)
-            os.write(wfd, b"w")
-            _spin(SPIN_MS / 1000)
-        wall, cpu = time.monotonic() - wall0, time.thread_time() - cpu0
-        on_writer = int.from_bytes(os.read(out_r, 4), "little")
-        os.waitpid(pid, 0)
-    finally:
-        stop.set()
-        os.sched_setaffinity(0, old)
-        for fd in (rfd, wfd, ready_r, ready_w, out_r, out_w):
-            os.close(fd)
-    kernel = samples[len(samples) // 3:]
-    return {"gap_ms": gap_ms, "wakeups": n, "on_writer_core": round(on_writer / (n - warmup(n)), 3),
-            "writer_util": round(cpu / wall, 3),
-            "kernel_util_cpu0": round(sum(kernel) / len(kernel), 3) if kernel else None}
 
 
 def model_point(scheduler, gap_ms: float, n: int) -> dict:
@@ -184,9 +105,9 @@ def main() -> None:
             print(f"live gap {g} ms ({i + 1}/{len(gaps)})", file=sys.stderr, flush=True)
             live.append(live_point(g, args.wakeups))
         out["live"] = live
-        pack = Path("/proc/sys/kernel/sched_vcpu_pack")
+        out["live_bound"] = estimate_bound(live)
         out["host"] = {"kernel": os.uname().release,
-                       "sched_vcpu_pack": pack.read_text().strip() if pack.exists() else None}
+                       "sched_vcpu_pack": PACK_SYSCTL.read_text().strip() if PACK_SYSCTL.exists() else None}
     print(f"Wake-ups of a reader whose previous CPU (0) is busy with its writer while CPU 1 idles, "
           f"{args.wakeups} per gap; model from {out['platform']} (wake_pack {out['wake_pack']}).")
     print("| writer gap ms | live: writer util | live: kernel util CPU 0 | live: on writer's CPU | "
@@ -194,9 +115,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for i, m in enumerate(out["model"]):
         lv = out["live"][i] if "live" in out else {}
-        ku = lv.get("kernel_util_cpu0")
+        ku = lv.get("kernel_util")
         print(f"| {m['gap_ms']:g} | {lv.get('writer_util', '-')} | {'-' if ku is None else ku} | "
               f"{lv.get('on_writer_core', '-')} | {m['writer_util']} | {m['on_writer_core']} |")
+    if "live" in out:
+        print(f"Estimated bound (rtsim calibrate's scheduler.wake_pack): {out['live_bound']}")
     if args.json:
         write_json_atomic(args.json, out, indent=1)
         print(f"wrote {args.json}", file=sys.stderr)

@@ -119,14 +119,14 @@ provenance:
   scheduler.wake_pack:
     kind: measured
     source: 'this guest kernel packs virtual CPUs (sched_vcpu_pack=15 on its command
-      line and in /proc/sys/kernel/sched_vcpu_pack; not in Linux as released): a reader
-      woken by a writer alone on its CPU stays there while the other CPU idles if
-      that CPU is little used (benchmarks/wake_pack.py, benchmarks/results/wake-pack.json:
-      98.5 % of wake-ups at a writer running 0.643 of the time, kernel cfs_rq util
-      0.666; 75 % at 0.655, util 0.697; 2 % at 0.684, util 0.717); in perf sched traces
-      of live OF Chain-MT at 57 Hz, wake-ups by a waker alone on its CPU went there
-      in 31 % of those with the other CPU idle, by a waker with another thread runnable
-      beside it in 1 %'
+      line and in /proc/sys/kernel/sched_vcpu_pack; not in Linux as released): a
+      reader woken by a writer alone on its CPU stays there while the other CPU idles
+      if that CPU is little used (benchmarks/wake_pack.py, benchmarks/results/wake-pack.json:
+      97 % of wake-ups at the kernel''s cfs_rq utilisation 0.67 and 0.69 of the writer''s
+      CPU, 1.5 % at 0.71 and 0.76; estimated bound 0.70); in perf sched traces of live
+      OF Chain-MT at 57 Hz, wake-ups by a waker alone on its CPU went there in 31 % of
+      those with the other CPU idle, by a waker with another thread runnable beside it
+      in 1 %'
 executor:
   wakeup_us: 17.77
   rclcpp_wait_us: 36.74

@@ -20,7 +20,11 @@ What is measured (each a median over repetitions, pinned to the given cores):
 - ``scheduler.quantum_ms``: how long a CPU-bound thread runs before the kernel switches to another
   one that shares its core (two spinning processes pinned to one core);
 - ``scheduler.wakeup_granularity_ms``: whether a thread woken onto a core busy with a CPU-bound one
-  runs at once (a sleeper's lateness past its timer next to a spinner); if it does, 0.
+  runs at once (a sleeper's lateness past its timer next to a spinner); if it does, 0;
+- ``scheduler.wake_pack``: whether a thread woken by a writer alone on its busy CPU stays there while
+  another CPU idles, and below what utilisation (a guest kernel's vCPU packing,
+  :mod:`rtsim.live.wake_pack`; needs two cores); set only with ``runqueues: per_core``, removed
+  where nothing packs.
 
 The result is a JSON document (``profiles/measurements/x86-dev-calibration.json``) with the
 numbers, the raw medians and the conditions (host, cores, load average); :func:`merge_calibration`
@@ -281,6 +285,12 @@ def _calibrate(cores, quick, nice, progress) -> dict:
     quantum = measure_quantum(cores[0], 0.5 if quick else 1.5)
     say("wake-up preemption")
     preempt = measure_wakeup_preemption(cores[0], 40 if quick else 200)
+    pack = None
+    if len(cores) >= 2:
+        from rtsim.live.wake_pack import measure_wake_pack
+
+        say("wake-up placement beside a busy waker (vCPU packing)")
+        pack = measure_wake_pack(cores, n=120 if quick else 300)
     inter = _fit(tr["sizes"], tr["latency_us"])
     ser = _fit(tr["sizes"], tr["send_cpu_us"])
     rx = _fit(tr["sizes"], tr["receive_cpu_us"])
@@ -301,7 +311,7 @@ def _calibrate(cores, quick, nice, progress) -> dict:
         "transport": {"inter_process": inter, "intra_process": {"fixed_us": round(intra, 3), "per_kib_us": 0.0},
                       "serialize": ser, "receive": rx},
         "scheduler": {"quantum_ms": round(quantum, 3), "sleeper_credit_ms": _sleeper_credit_ms(),
-                      "wakeup_preemption": preempt},
+                      "wakeup_preemption": preempt, "wake_pack": pack},
         "raw": {"transport": tr, "executor": ex},
     }
 
@@ -326,9 +336,12 @@ def _cpu_model() -> str:
 
 
 def write_calibration(result: dict, path: str | Path) -> Path:
+    """Write ``result`` as JSON to ``path`` atomically (an interrupted write leaves the old file)."""
+    from rtsim.atomic_io import atomic_open
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=1) + "\n")
+    with atomic_open(path) as fh:
+        fh.write(json.dumps(result, indent=1) + "\n")
     return path
 
 
@@ -386,10 +399,27 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
             f"{source}: a process sleeping {preempt['sleep_ms']} ms on a core where another spins ran "
             f"{preempt['late_median_us']} us (median, p90 {preempt['late_p90_us']}) after its timer, "
             f"{100 * preempt['fraction_waited']:.1f} % later than 1 ms: a waking thread preempts at once ({when})")}
+    pack = calib["scheduler"].get("wake_pack")
+    if pack is not None:
+        if pack["bound"] is not None and sched.get("runqueues") == "per_core":
+            sched["wake_pack"] = pack["bound"]
+            prov["scheduler.wake_pack"] = {"kind": "measured", "source": _wake_pack_source(pack, source, when)}
+        else:  # no packing here (or global runqueues, which do not model it): whatever was merged before goes
+            sched.pop("wake_pack", None)
+            prov.pop("scheduler.wake_pack", None)
     if "sleeper_credit_ms" in sched:
         prov["scheduler.sleeper_credit_ms"] = {
             "kind": "derived", "source": f"kernel {calib['kernel']} schedules with EEVDF (Linux >= 6.6): no sleeper credit"}
     return out
+
+
+def _wake_pack_source(pack: dict, source: str, when: str) -> str:
+    key = "kernel_util" if all(p.get("kernel_util") is not None for p in pack["points"]) else "writer_util"
+    pts = ", ".join(f"{p[key]:.2f}: {100 * p['on_writer_core']:.0f} %" for p in sorted(pack["points"], key=lambda p: p[key]))
+    sysctl = f"; the kernel's sched_vcpu_pack is {pack['sysctl']}" if pack.get("sysctl") is not None else ""
+    what = "the kernel's cfs_rq utilisation of the writer's CPU" if key == "kernel_util" else "the writer's CPU share"
+    return (f"{source}: a reader woken by a writer alone on its busy CPU while another idles stayed on the "
+            f"writer's CPU in this share of wake-ups, by {what}: {pts}{sysctl} ({when})")
 
 
 def merge_into_platform_file(calib: dict, path: str | Path) -> Path:

@@ -115,3 +115,55 @@ def test_wakeup_preemption_is_measured_next_to_a_spinner():
     assert m["n"] == 20 and 0.0 <= m["fraction_waited"] <= 1.0
     # a sleeper is late by at least the wake-up and at most a few time slices
     assert 0.0 < m["late_median_us"] < 50_000.0 and m["late_p90_us"] >= m["late_median_us"]
+
+
+def _pack(bound, kernel=(0.5, 0.69, 0.72)):
+    shares = [1.0 if bound is not None and u < bound else 0.0 for u in kernel]
+    return {"cores": [0, 1], "spin_ms": 1.0, "sysctl": "15" if bound else None, "bound": bound,
+            "points": [{"gap_ms": g, "wakeups": 300, "on_writer_core": s, "writer_util": u - 0.02, "kernel_util": u}
+                       for g, s, u in zip((4.0, 0.9, 0.8), shares, kernel, strict=True)]}
+
+
+def test_calibration_sets_the_measured_vcpu_packing_with_per_core_runqueues_only():
+    calib = _calib()
+    calib["scheduler"]["wake_pack"] = _pack(0.7)
+    per_core = {"name": "host", "cores": 2, "scheduler": {"runqueues": "per_core"}}
+    plat = platform_from_dict(merge_calibration(per_core, calib))
+    assert plat.scheduler.wake_pack == 0.7
+    src = plat.provenance["scheduler.wake_pack"].source
+    assert plat.provenance["scheduler.wake_pack"].kind == "measured"
+    assert "0.69: 100 %" in src and "0.72: 0 %" in src and "sched_vcpu_pack is 15" in src
+    # global runqueues do not model it: not set, and the platform stays valid
+    plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, calib))
+    assert plat.scheduler.wake_pack is None and "scheduler.wake_pack" not in plat.provenance
+    # a kernel that does not pack: a bound merged before goes
+    earlier = merge_calibration(per_core, calib)
+    calib["scheduler"]["wake_pack"] = _pack(None)
+    plat = platform_from_dict(merge_calibration(earlier, calib))
+    assert plat.scheduler.wake_pack is None and "scheduler.wake_pack" not in plat.provenance
+
+
+def test_the_packing_bound_lies_between_the_last_kept_and_the_first_left_utilisation():
+    from rtsim.live.wake_pack import estimate_bound
+
+    pts = [{"on_writer_core": s, "kernel_util": u, "writer_util": u - 0.03}
+           for s, u in ((0.97, 0.35), (0.98, 0.67), (0.75, 0.70), (0.02, 0.72), (0.2, 0.77), (0.09, 1.0))]
+    assert estimate_bound(pts) == 0.71  # midway between 0.70 and 0.72; the noise above ignored
+    for p in pts:
+        p["kernel_util"] = None  # no debugfs: the writer's CPU share
+    assert estimate_bound(pts) == 0.68
+    assert estimate_bound([{"on_writer_core": 0.1, "kernel_util": 0.3}, {"on_writer_core": 0.0, "kernel_util": 0.9}]) is None
+    assert estimate_bound([{"on_writer_core": 0.9, "kernel_util": 0.5}, {"on_writer_core": 0.9, "kernel_util": 0.8}]) == 0.8
+
+
+def test_the_packing_measurement_runs_on_two_cores():
+    import os
+
+    from rtsim.live.wake_pack import live_point
+
+    if not {0, 1} <= os.sched_getaffinity(0):
+        pytest.skip("needs CPUs 0 and 1")
+    p = live_point(2.0, 30)
+    assert p["wakeups"] == 30 and 0.0 <= p["on_writer_core"] <= 1.0
+    # the writer spins 2 ms of every 4 ms or so (a 2 ms sleep between): its CPU share shows it
+    assert 0.2 < p["writer_util"] < 0.75
