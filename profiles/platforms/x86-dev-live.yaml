@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T02:57:11+00:00)'
+      1] at 2026-12-15T03:35:21+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       one-way latency 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T02:57:11+00:00)'
+      at 2026-12-15T03:35:21+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
       time of a live pipe send, 64 B..1 MiB, linear fit (rtsim calibrate on vm cores
-      [0, 1] at 2026-12-15T02:57:11+00:00)'
+      [0, 1] at 2026-12-15T03:35:21+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T02:57:11+00:00)'
+      at 2026-12-15T03:35:21+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -78,13 +78,13 @@ provenance:
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
       decode, hand-over), 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T02:57:11+00:00)'
+      1] at 2026-12-15T03:35:21+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 67.8 us (median, p90 71.3) after its timer,
+      ms on a core where another spins ran 69.6 us (median, p90 75.4) after its timer,
       0.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
-      vm cores [0, 1] at 2026-12-15T02:57:11+00:00)'
+      vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
@@ -107,8 +107,8 @@ provenance:
     source: SIS_UTIL is on (sysctl_sched_features bit 15) and select_idle_sibling
       tries prev, recent_used_cpu, then a utilisation-limited scan; the stays of receive
       threads on a busy core in live OF Chain-MT at 57 Hz (130 of 143 a second) are
-      this kernel's vCPU packing (scheduler.wake_pack), not the scan (utilisation 0.54
-      there)
+      this kernel's vCPU packing (scheduler.wake_pack), not the scan (utilisation
+      0.54 there)
   scheduler.newidle:
     kind: derived
     source: 'NI_RANDOM is on (sysctl_sched_features bit 26; "sched/fair: Proportional
@@ -118,42 +118,39 @@ provenance:
       of those moments'
   scheduler.wake_pack:
     kind: measured
-    source: 'this guest kernel packs virtual CPUs (sched_vcpu_pack=15 on its command
-      line and in /proc/sys/kernel/sched_vcpu_pack; not in Linux as released): a
-      reader woken by a writer alone on its CPU stays there while the other CPU idles
-      if that CPU is little used (benchmarks/wake_pack.py, benchmarks/results/wake-pack.json:
-      97 % of wake-ups at the kernel''s cfs_rq utilisation 0.67 and 0.69 of the writer''s
-      CPU, 1.5 % at 0.71 and 0.76; estimated bound 0.70); in perf sched traces of live
-      OF Chain-MT at 57 Hz, wake-ups by a waker alone on its CPU went there in 31 % of
-      those with the other CPU idle, by a waker with another thread runnable beside it
-      in 1 %'
+    source: 'profiles/measurements/x86-dev-calibration.json: a reader woken by a writer
+      alone on its busy CPU while another idles stayed on the writer''s CPU in this
+      share of wake-ups, by the kernel''s cfs_rq utilisation of the writer''s CPU:
+      0.34: 96 %, 0.51: 98 %, 0.66: 98 %, 0.69: 98 %, 0.70: 20 %, 0.76: 0 %, 1.01:
+      32 %; the kernel''s sched_vcpu_pack is 15 (rtsim calibrate on vm cores [0, 1]
+      at 2026-12-15T03:35:21+00:00)'
 executor:
-  wakeup_us: 17.77
-  rclcpp_wait_us: 36.74
-  rclcpp_dispatch_us: 6.8
-  rclpy_wait_us: 36.74
-  rclpy_dispatch_us: 6.8
+  wakeup_us: 16.23
+  rclcpp_wait_us: 36.38
+  rclcpp_dispatch_us: 4.75
+  rclpy_wait_us: 36.38
+  rclpy_dispatch_us: 4.75
 transport:
   inter_process:
-    fixed_us: 49.053
-    per_kib_us: 0.35508
+    fixed_us: 39.659
+    per_kib_us: 0.4222
   intra_process:
-    fixed_us: 0.42
+    fixed_us: 0.44
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 24.972
-      per_kib_us: 0.15255
+      fixed_us: 20.164
+      per_kib_us: 0.14556
     rclpy:
-      fixed_us: 24.972
-      per_kib_us: 0.15255
+      fixed_us: 20.164
+      per_kib_us: 0.14556
   deserialize: {}
   receive:
-    fixed_us: 33.991
-    per_kib_us: 0.20265
+    fixed_us: 28.511
+    per_kib_us: 0.25668
   receive_gil: true
 scheduler:
-  quantum_ms: 3.981
+  quantum_ms: 3.979
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
