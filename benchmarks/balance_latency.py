@@ -30,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.live_host import platform_label, prepare_cpus_0_and_1  # noqa: E402
 from rtsim.atomic_io import write_json_atomic  # noqa: E402
 
 MS = 1_000_000
@@ -118,16 +119,11 @@ def main() -> None:
     earlier = plat.scheduler.model_copy(update={"slices_at_ticks": False, "cache_nice_tries": None})
     rng = random.Random(args.seed)
     phases = [rng.randrange(0, int(plat.scheduler.tick_ms * MS)) for _ in range(args.trials)]
-    out = {"platform": str(args.platform.relative_to(ROOT) if args.platform.is_relative_to(ROOT) else args.platform),
+    out = {"platform": platform_label(args.platform),
            "model": summary([model_trial(plat.scheduler, ph) for ph in phases]),
            "model_earlier_rules": summary([model_trial(earlier, ph) for ph in phases])}
     if not args.no_live:
-        if os.cpu_count() < 2 or not {0, 1} <= os.sched_getaffinity(0):
-            raise SystemExit("the live part needs CPUs 0 and 1")
-        try:
-            os.nice(-20)
-        except PermissionError:
-            pass
+        prepare_cpus_0_and_1()
         live = []
         for i in range(args.trials):
             live.append(live_trial())

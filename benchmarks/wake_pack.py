@@ -30,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.live_host import platform_label, prepare_cpus_0_and_1  # noqa: E402
 from rtsim.atomic_io import write_json_atomic  # noqa: E402
 from rtsim.live.wake_pack import GAPS_MS, PACK_SYSCTL, SPIN_MS, estimate_bound, live_point, warmup  # noqa: E402
 
@@ -90,16 +91,11 @@ def main() -> None:
 
     gaps = [float(g) for g in args.gaps.split(",")]
     plat = load_platform(args.platform)
-    out = {"platform": str(args.platform.relative_to(ROOT) if args.platform.is_relative_to(ROOT) else args.platform),
+    out = {"platform": platform_label(args.platform),
            "wake_pack": plat.scheduler.wake_pack, "spin_ms": SPIN_MS,
            "model": [model_point(plat.scheduler, g, args.wakeups) for g in gaps]}
     if not args.no_live:
-        if os.cpu_count() < 2 or not {0, 1} <= os.sched_getaffinity(0):
-            raise SystemExit("the live part needs CPUs 0 and 1")
-        try:
-            os.nice(-20)
-        except PermissionError:
-            pass
+        prepare_cpus_0_and_1()
         live = []
         for i, g in enumerate(gaps):
             print(f"live gap {g} ms ({i + 1}/{len(gaps)})", file=sys.stderr, flush=True)

@@ -161,9 +161,9 @@ class Scheduler(_Strict):
                                 "1 for CPUs sharing a last-level cache); None = a hot waiter is never taken")
     wake_pack: float | None = Field(
         None, gt=0, le=1, description="per_core: vCPU packing of a guest kernel (sched_vcpu_pack): a thread woken by "
-                                      "another goes to the waker's core, busy or idle, when that core's utilisation "
-                                      "plus its own (running-time averages, 32 ms half-life) is below this fraction; "
-                                      "None = off (Linux as released)")
+                                      "another goes to the waker's core, busy or idle, when the waker is alone there "
+                                      "and that core's utilisation plus its own (running-time averages, 32 ms "
+                                      "half-life) is below this fraction; None = off (Linux as released)")
     wakeup: Literal["cfs", "eevdf"] = Field(
         "cfs", description="SCHED_OTHER wake-up and slice rules: 'cfs' = a waking thread preempts one whose virtual "
                            "runtime is ahead by more than wakeup_granularity_ms, slices of quantum_ms; 'eevdf' = Linux "

@@ -340,6 +340,12 @@ RT_QUEUE = -2  # Job.queue of a waiting SCHED_FIFO job (per_core)
 PELT_HALF_LIFE_NS = 32_000_000  # Linux's utilisation average halves every 32 ms
 
 
+def pelt_average(avg: float, elapsed_ns: int, running: bool) -> float:
+    """A running-time average with PELT's half-life, ``elapsed_ns`` later (running throughout or not)."""
+    decay = 0.5 ** (elapsed_ns / PELT_HALF_LIFE_NS)
+    return avg * decay + (1.0 - decay if running else 0.0)
+
+
 @dataclass
 class PerCoreScheduler(CpuScheduler):
     """Per-core runqueues, as Linux's CFS keeps them (``runqueues: per_core``).
@@ -420,7 +426,8 @@ class PerCoreScheduler(CpuScheduler):
     overloaded: bool = field(init=False, default=False)
     newidle_pulls: int = field(init=False, default=0)
     _rng: random.Random = field(init=False)
-    #: wake-ups onto the waker's core: the utilisation bound (None: off), threads seen, packings
+    #: wake-ups onto the waker's core: the utilisation bound (None: off), the threads that have run
+    #: (whose utilisation counts on their last core), packings
     wake_pack: float | None = None
     threads: dict = field(init=False, default_factory=dict)
     packed: int = field(init=False, default=0)
@@ -516,21 +523,20 @@ class PerCoreScheduler(CpuScheduler):
         else None."""
         if waker is None or th.rank > 0:
             return None
-        core = next((j.core for j in self.running if j is not None and j.thread is waker), waker.last_core)
-        cur = self.running[core] if core >= 0 else None
-        if core not in th.allowed or self.rq[core] or (cur is not None and cur.thread is not waker):
+        core = waker.last_core  # where it runs, or ran last
+        if core not in th.allowed:
+            return None
+        cur = self.running[core]
+        if self.rq[core] or (cur is not None and cur.thread is not waker):
             return None  # only onto a core where the waker is alone (Linux: nr_running <= 1)
-        self.threads[id(th)] = th
-        self.threads[id(waker)] = waker
         load = sum(self._thread_util(t) for t in self.threads.values() if t.last_core == core and t is not th)
         return core if load + self._thread_util(th) < self.wake_pack else None
 
     def _thread_util(self, th: SimThread, update: bool = False) -> float:
         """``th``'s utilisation now: its running time averaged with PELT's half-life."""
         now = self.env.now
-        decay = 0.5 ** ((now - th.util_at) / PELT_HALF_LIFE_NS)
         running = any(j is not None and j.thread is th for j in self.running)
-        util = th.util * decay + (1.0 - decay if running else 0.0)
+        util = pelt_average(th.util, now - th.util_at, running)
         if update:
             th.util, th.util_at = util, now
         return util
@@ -565,9 +571,7 @@ class PerCoreScheduler(CpuScheduler):
     def _util_now(self, core: int) -> float:
         """The core's utilisation: its running time averaged with PELT's 32 ms half-life, to now."""
         now = self.env.now
-        decay = 0.5 ** ((now - self.util_at[core]) / PELT_HALF_LIFE_NS)
-        busy = self.running[core] is not None
-        self.util[core] = self.util[core] * decay + (1.0 - decay if busy else 0.0)
+        self.util[core] = pelt_average(self.util[core], now - self.util_at[core], self.running[core] is not None)
         self.util_at[core] = now
         return self.util[core]
 
