@@ -13,7 +13,9 @@ Parametrisations, chosen so that a scenario reads naturally:
 - ``gamma``: mean, std of the variable, optional loc
 - ``weibull``: shape, scale, optional loc
 - ``shifted_exponential``: loc (the shift) and mean of the variable
-- ``empirical``: samples (resampled with replacement)
+- ``empirical``: samples, resampled with replacement (``order: random``, the default) or replayed in
+  their order, from the first and cycling (``order: sequence``: a measured sequence of execution times
+  replayed as it happened, with its drifts and runs of slow instances)
 """
 
 from __future__ import annotations
@@ -188,11 +190,19 @@ class ShiftedExponential(TimeModel):
 class Empirical(TimeModel):
     name = "empirical"
 
-    def __init__(self, samples):
+    def __init__(self, samples, order: str = "random"):
         super().__init__()
         self.samples = np.asarray(samples, dtype=float)
+        if order not in ("random", "sequence"):
+            raise ValueError(f"unknown empirical order {order!r} (random or sequence)")
+        self.order = order
+        self._next = 0  # sequence: the index of the next sample
 
     def _draw(self, rng, n):
+        if self.order == "sequence":  # no randomness: the generator is left as it is
+            idx = (self._next + np.arange(n)) % len(self.samples)
+            self._next = int((self._next + n) % len(self.samples))
+            return self.samples[idx]
         return self.samples[rng.integers(0, len(self.samples), n)]
 
     @property

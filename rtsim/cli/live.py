@@ -52,6 +52,8 @@ def live(scenario, trace_out, cores, duration, seed, overrides, nice, as_json):
     click.echo(f"ran '{sc.name}' live for {run.meta['elapsed_s']:.2f} s on cores "
                f"{','.join(map(str, core_list))} (load average {run.meta['load_average'][0]:.2f}); "
                f"wrote the trace to {trace_out}/ (trace.csv, meta.json, extra.csv)", err=True)
+    for warning in run.meta.get("warnings", []):
+        click.echo(f"rtsim: warning: {warning}", err=True)
     if as_json:
         click.echo(json.dumps(clean_json(live_result(trace_out).summary())))
 

@@ -44,8 +44,9 @@ def import_(trace_dir, out, as_json):
 @trace.command("model")
 @click.argument("trace_dir", type=click.Path(path_type=Path))
 @click.option("-o", "--out", type=click.Path(path_type=Path), required=True, help="Scenario YAML to write.")
-@click.option("--work", type=click.Choice(["empirical", "lognormal", "gamma", "normal"]), default="empirical",
-              show_default=True, help="Execution-time model per callback: the measured samples or a fit.")
+@click.option("--work", type=click.Choice(["empirical", "replay", "lognormal", "gamma", "normal"]),
+              default="empirical", show_default=True,
+              help="Execution-time model per callback: the measured samples resampled, replayed in order, or a fit.")
 @click.option("--name", default=None, help="Scenario name (default: from the trace).")
 @click.option("--include-internal", is_flag=True,
               help="Keep the /parameter_events callbacks and parameter services every node has.")

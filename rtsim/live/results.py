@@ -79,3 +79,22 @@ def live_result(trace_dir: str | Path) -> SimResult:
         source_topics=[s["topic"] for s in meta.get("sources", {}).values()],
         meta={"chains": meta.get("chains", {}), "live": meta})
     return res
+
+
+def live_work_costs(trace_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
+    """Per callback key, in the order its instances ended: ``sampled_ms`` (the CPU work the scenario
+    drew), ``work_cpu_ms`` (the CPU time the work really took: real stages or burners) and
+    ``callback_cpu_ms`` (the whole callback's, publishing included), from extra.csv's cost records."""
+    path = Path(trace_dir) / "extra.csv"
+    try:
+        extra = pd.read_csv(path, dtype={"topic": str, "key": str, "chain": str})
+    except FileNotFoundError:
+        raise InputError("not a live trace folder (needs extra.csv)", file=str(path)) from None
+    cost = extra[extra["kind"] == "cost"].sort_values("time_ns", kind="stable")
+    out = {}
+    for key, g in cost.groupby("key", sort=False):
+        cpu = g["chain"].str.split(" ", expand=True).astype("int64")
+        out[key] = {"sampled_ms": g["msg_id"].to_numpy(dtype=float) / 1e6,
+                    "work_cpu_ms": cpu[0].to_numpy(dtype=float) / 1e6,
+                    "callback_cpu_ms": cpu[1].to_numpy(dtype=float) / 1e6}
+    return out

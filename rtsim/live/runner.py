@@ -254,6 +254,15 @@ def _source_frames(scenario: Scenario, seed: int) -> list[bytes] | None:
     return [encode_jpeg(f) for f in generate_run(int(cfg["scene"]), 0, int(cfg["frames"]), seed)]
 
 
+def _frame_size_warnings(scenario: Scenario, frames: list[bytes]) -> list[str]:
+    """A source whose ``bytes`` is far from the real frames' size: the live run sends the frames, a
+    simulation of the scenario would cost messages of ``bytes``."""
+    mean = sum(len(f) for f in frames) / len(frames)
+    return [f"source {s.name}: publishes JPEG frames of {mean:.0f} bytes on average, the scenario says "
+            f"bytes: {s.bytes or 0} (a simulation of it costs its messages at that size)"
+            for s in scenario.sources if abs((s.bytes or 0) - mean) > 0.25 * mean]
+
+
 def _set_policy(spec) -> str | None:
     if spec.policy != "fifo":
         return None
@@ -413,6 +422,8 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
                 warnings.append(warning)
         # after the fork: OpenCV's thread pool must not be inherited by the children
         frames = _source_frames(scenario, sim.seed)
+        if frames:
+            warnings.extend(_frame_size_warnings(scenario, frames))
         os.sched_setaffinity(0, cores)
         t0 = time.monotonic_ns() + 50_000_000
         t0_value.value = t0

@@ -94,6 +94,8 @@ class ShiftedExponentialTime(_Strict):
 class EmpiricalTime(_Strict):
     dist: Literal["empirical"]
     samples: list[NonNegativeFloat] = Field(min_length=1)
+    #: random: resampled with replacement; sequence: replayed in order from the first, cycling
+    order: Literal["random", "sequence"] = "random"
 
 
 class ProfileTime(_Strict):

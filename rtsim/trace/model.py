@@ -19,7 +19,7 @@ import pandas as pd
 from rtsim.errors import InputError
 from rtsim.trace.tables import TraceTables
 
-WORK_MODELS = ("empirical", "lognormal", "gamma", "normal")
+WORK_MODELS = ("empirical", "replay", "lognormal", "gamma", "normal")
 #: Topics every rclcpp node has; a callback's publishes to them are not part of the modelled graph.
 INFRA_TOPICS = {"/rosout", "/parameter_events"}
 
@@ -29,10 +29,13 @@ def _ms(ns) -> float:
 
 
 def work_model(exec_ns: np.ndarray, kind: str) -> dict[str, Any]:
-    """A scenario time spec (ms) from measured durations (ns)."""
+    """A scenario time spec (ms) from measured durations (ns, in the order the instances started):
+    resampled (``empirical``), replayed in that order (``replay``) or a fit by moments."""
     ms = np.round(np.asarray(exec_ns, dtype=float) / 1e6, 6)
     if kind == "empirical":
         return {"dist": "empirical", "samples": [float(x) for x in ms]}
+    if kind == "replay":
+        return {"dist": "empirical", "samples": [float(x) for x in ms], "order": "sequence"}
     mean, std = float(ms.mean()), float(ms.std(ddof=1)) if len(ms) > 1 else 0.0
     if std <= 0 or mean <= 0:
         return {"dist": "constant", "value": round(mean, 6)}
@@ -138,7 +141,7 @@ def scenario_from_trace(tables: TraceTables, *, name: str | None = None, work: s
         assumed.append(f"no instances (work 0 ms): {', '.join(never_ran)}")
     if unknown_trigger:
         assumed.append(f"trigger inferred from the instances: {', '.join(unknown_trigger)}")
-    if work == "empirical":
+    if work in ("empirical", "replay"):
         assumed.append("execution time = wall time from callback start to end (includes preemption; the trace "
                        "has no CPU time)") if meta.get("format") == "ctf" else None
 

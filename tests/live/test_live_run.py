@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from rtsim.live.results import live_result
+from rtsim.live.results import live_result, live_work_costs
 from rtsim.live.runner import run_live
 from rtsim.scenario import load_scenario
 from rtsim.trace import load_trace
@@ -108,13 +108,16 @@ def test_real_detector_stages_run_across_processes(tmp_path):
     ends = ev[ev["event"] == "callback_end"].groupby("callback").size()
     assert ends["on_image"] >= 10 and ends["on_latent"] >= ends["on_image"] - 1
     x = pd.read_csv(tmp_path / "t" / "extra.csv")
-    cost = x[x["kind"] == "cost"]
     # the preprocess + encode callback did not burn its 7.2 ms: real stages ran instead (only the
     # 0.2 ms glue segment burns), so its CPU time differs from the sampled total
-    pre = cost[cost["key"] == "preprocess_encode/on_image"]
-    cpu_work = pre["chain"].str.split(" ").str[0].astype(float)
-    assert (pre["msg_id"] == 7_200_000).all()
-    assert not ((cpu_work - 7_200_000).abs() < 100_000).all()
+    pre = live_work_costs(tmp_path / "t")["preprocess_encode/on_image"]
+    assert len(pre["work_cpu_ms"]) == ends["on_image"]
+    assert (pre["sampled_ms"] == 7.2).all()
+    assert not (abs(pre["work_cpu_ms"] - 7.2) < 0.1).all()
+    assert (pre["callback_cpu_ms"] >= pre["work_cpu_ms"]).all()
+    # the scenario gives the camera no size; the real JPEG frames are tens of kB: the run says so
+    warnings = json.loads((tmp_path / "t" / "meta.json").read_text())["warnings"]
+    assert any("source camera: publishes JPEG frames of" in w and "bytes: 0" in w for w in warnings)
     # the score's message carried the encoder's output (a pickled dict, far more than 576 bytes)
     assert (x["kind"] == "chain").sum() >= 10
 
