@@ -273,6 +273,13 @@ def _set_policy(spec) -> str | None:
     return None
 
 
+def _policy_now() -> dict:
+    """The calling thread's scheduling policy and priority as the kernel has them (the threads a
+    process starts afterwards inherit them)."""
+    fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
+    return {"policy": "fifo" if fifo else "other", "priority": os.sched_getparam(0).sched_priority}
+
+
 def _child_main(sim: Simulation, index: int, allowed: list[int], all_cores: list[int], trace_dir: Path,
                 reader_conns: list[Connection], writer_conns: dict[int, Connection], routes: dict,
                 ready_q, start_ev, t0_value, stop_ev, nice: int) -> None:
@@ -293,7 +300,7 @@ def _child_main(sim: Simulation, index: int, allowed: list[int], all_cores: list
     worker = ProcessWorker(sim, proc, all_cores, 0, outbox, routes, stopping, stages)
     worker.record_init()
     tw.flush(worker.rows)
-    ready_q.put((index, os.getpid(), warning))
+    ready_q.put((index, os.getpid(), warning, _policy_now()))
     while not start_ev.wait(0.5):
         if os.getppid() != parent:  # the runner died: do not linger
             os._exit(1)
@@ -409,15 +416,16 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
         os.setpriority(os.PRIO_PROCESS, 0, nice)
         _set_autogroup_nice(nice)
     bg_before = measure_background(cores) if probe_background else None
-    pids, warnings = {}, []
+    pids, warnings, policies = {}, [], {}
     src_rows: list[tuple] = []
     host0 = _host_cpu(cores)
     try:
         for p in children:
             p.start()
         for _ in children:
-            idx, pid, warning = ready_q.get(timeout=120)
+            idx, pid, warning, policy = ready_q.get(timeout=120)
             pids[idx] = pid
+            policies[idx] = policy
             if warning:
                 warnings.append(warning)
         # after the fork: OpenCV's thread pool must not be inherited by the children
@@ -481,7 +489,7 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
         "cores": len(cores),
         "cores_list": cores,
         "processes": {
-            p.spec.name: {"pid": pids.get(i), "runtime": p.spec.runtime,
+            p.spec.name: {"pid": pids.get(i), "runtime": p.spec.runtime, **policies.get(i, {}),
                           "executor": {"kind": p.spec.executor.kind,
                                        "threads": _thread_count(p.spec, len(cores))}}
             for i, p in enumerate(sim.processes)},
