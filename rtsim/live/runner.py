@@ -273,6 +273,14 @@ def _set_policy(spec) -> str | None:
     return None
 
 
+def _source_priority(scenario: Scenario) -> int:
+    """The simulator's sources cost nothing and wait for nobody; live they are threads of the runner.
+    Where a process runs SCHED_FIFO, the sources run SCHED_FIFO one priority above the highest, so
+    that nothing the scenario ranks below them delays a publish (0: SCHED_OTHER, the run's niceness)."""
+    prios = [p.priority for p in scenario.processes if p.policy == "fifo"]
+    return min(99, max(prios) + 1) if prios else 0
+
+
 def _policy_now() -> dict:
     """The calling thread's scheduling policy and priority as the kernel has them (the threads a
     process starts afterwards inherit them)."""
@@ -438,8 +446,10 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
         start_ev.set()
         src_stop = threading.Event()
         outbox = Outbox({r: pipes[(SOURCE, r)][1] for r in range(n)})
+        src_prio = _source_priority(scenario)
         src_threads = [threading.Thread(target=_source_loop, daemon=True, name=f"source:{s.name}",
-                                        args=(sim, s, t0, outbox, routes_of[SOURCE], src_stop, src_rows, frames))
+                                        args=(sim, s, t0, outbox, routes_of[SOURCE], src_stop, src_rows, frames,
+                                              src_prio))
                        for s in scenario.sources]
         for th in src_threads:
             th.start()
@@ -599,10 +609,16 @@ def _thread_count(spec, ncores: int) -> int:
 
 
 def _source_loop(sim: Simulation, src, t0: int, outbox: Outbox, routes: dict, stop: threading.Event,
-                 rows: list, frames: list[bytes] | None = None) -> None:
-    """A source on its own timer: absolute schedule, the simulator's jitter stream."""
+                 rows: list, frames: list[bytes] | None = None, priority: int = 0) -> None:
+    """A source on its own timer: absolute schedule, the simulator's jitter stream; ``priority`` > 0:
+    as SCHED_FIFO at that priority."""
     from rtsim.engine.runtime import stream_rng
 
+    if priority:
+        try:  # this thread only (Linux: pid 0 is the calling thread)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except PermissionError:
+            pass  # the processes' own warning says FIFO was not permitted
     period = 1e9 / src.rate_hz
     jitter = src.jitter_ms * 1e6
     rng = stream_rng(sim.seed, "source", src.name)

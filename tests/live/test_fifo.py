@@ -2,7 +2,8 @@
 
 The kernel runs the FIFO process's threads (its executor and its receive thread inherit the policy)
 before any SCHED_OTHER thread, so the detector's callbacks take their work's time however busy the
-hog is, while as SCHED_OTHER they share the core with it. Needs root or CAP_SYS_NICE."""
+hog is, while as SCHED_OTHER they share the core with it; the runner's sources then run FIFO one
+priority above. Needs root or CAP_SYS_NICE."""
 
 from __future__ import annotations
 
@@ -58,6 +59,10 @@ def test_a_fifo_detector_keeps_its_time_beside_a_hog_and_an_other_one_does_not(t
     # the hog pays for it: its ticks stretch by the detector's work when the detector is FIFO
     hog = _exec_ms(tmp_path / "fifo", "mapper/tick")
     assert hog.median() > 11.5
+    # the camera runs above the FIFO detector (as the simulator's ideal source): the hog does not
+    # delay its publishes, so the chain takes the detector's time plus the transport
+    e2e = live_result(tmp_path / "fifo").summary()["chains"]["e2e"]
+    assert e2e["p95_ms"] < 6.5
 
 
 def test_the_simulator_ranks_fifo_above_the_hog_as_well():
