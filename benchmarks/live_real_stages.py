@@ -8,7 +8,7 @@ the other replays, in order, the CPU time each callback instance took in that li
 records in extra.csv), which leaves only the executor, scheduling and transport model to judge. Each
 point (0.6x and 1.3x the simulated onset) runs live twice, at nice -20.
 
-    python benchmarks/live_real_stages.py     # about 4 min
+    python benchmarks/live_real_stages.py     # about 2 min
 
 Writes docs/live-real-stages.md and benchmarks/results/live-real-stages.json.
 """
