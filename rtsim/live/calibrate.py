@@ -6,7 +6,8 @@ What is measured (each a median over repetitions, pinned to the given cores):
   wake-up of an executor that sleeps in its wait set);
 - ``transport.inter_process``: one-way latency of a message from the publisher's send to the
   subscriber's receiver thread, through the live transport (``rtsim.live.transport``), at sizes from
-  64 B to 1 MiB, fitted as ``fixed_us + per_kib_us * KiB``; ``transport.serialize``: the publishing
+  64 B to 1 MiB (per size the median of three rounds, one with ``quick``), fitted as
+  ``fixed_us + per_kib_us * KiB``; ``transport.serialize``: the publishing
   thread's CPU time for the send, fitted the same way (the simulator charges it to the callback);
   ``transport.receive``: the subscribing process's receiver thread's CPU time per message, fitted the
   same way (the simulator runs it on a receive thread of the subscriber, so that under load a
@@ -48,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+TRANSPORT_KEYS = ("latency_us", "send_cpu_us", "receive_cpu_us")
 SIZES = [64, 1024, 16 * 1024, 256 * 1024, 1024 * 1024]
 
 
@@ -109,13 +111,42 @@ def _ipc_child(conn_in, conn_back, cores, n):
     conn_back.send((got, np.diff(cpu).tolist()))
 
 
-def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60) -> dict:
+def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60, rounds: int = 1) -> dict:
     """One-way latency (us), the sender's CPU time (us) and the receiver thread's CPU time (us) per
-    message size, through the live pipes."""
+    message size, through the live pipes: per size the median over ``rounds`` rounds of ``n``
+    messages each (a round's figure is its median), with every round's figures under ``rounds``
+    (on a shared virtual machine they differ by tens of percent minutes apart)."""
+    per_round = [_transport_round(cores, sizes, n) for _ in range(max(1, rounds))]
+    out: dict = {"sizes": list(sizes)}
+    for key in TRANSPORT_KEYS:
+        out[key] = [float(np.median([r[key][i] for r in per_round])) for i in range(len(sizes))]
+    if rounds > 1:
+        out["rounds"] = per_round
+    return out
+
+
+def transport_spread(tr: dict) -> dict[str, float] | None:
+    """Per quantity, the largest (max - min) / median over sizes of the rounds' figures; None with
+    one round."""
+    rounds = tr.get("rounds")
+    if not rounds:
+        return None
+    out = {}
+    for key in TRANSPORT_KEYS:
+        spreads = []
+        for i in range(len(tr["sizes"])):
+            vals = [r[key][i] for r in rounds]
+            med = float(np.median(vals))
+            spreads.append((max(vals) - min(vals)) / med if med > 0 else 0.0)
+        out[key] = round(max(spreads), 3)
+    return out
+
+
+def _transport_round(cores: list[int], sizes: list[int], n: int) -> dict:
     from rtsim.live.transport import LiveMessage, Outbox
 
     ctx = mp.get_context("fork")
-    out = {"sizes": sizes, "latency_us": [], "send_cpu_us": [], "receive_cpu_us": []}
+    out = {key: [] for key in TRANSPORT_KEYS}
     old = os.sched_getaffinity(0)
     os.sched_setaffinity(0, cores)
     try:
@@ -275,8 +306,8 @@ def _calibrate(cores, quick, nice, progress) -> dict:
     load0 = os.getloadavg()
     say("wake-up latency")
     wakeup = measure_wakeup(cores, 60 if quick else 300)
-    say("inter-process messages, 64 B to 1 MiB")
-    tr = measure_transport(cores, n=15 if quick else 60)
+    say("inter-process messages, 64 B to 1 MiB" + ("" if quick else ", three rounds"))
+    tr = measure_transport(cores, n=15 if quick else 60, rounds=1 if quick else 3)
     say("intra-process hand-over")
     intra = measure_intra(500 if quick else 5000)
     say("executor overhead (a live run)")
@@ -375,22 +406,31 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
     elif preempt is not None:  # waking threads wait here: back to the default, whatever was merged before
         sched.pop("wakeup_granularity_ms", None)
         prov.pop("scheduler.wakeup_granularity_ms", None)
+    spread = transport_spread(calib.get("raw", {}).get("transport", {}))
+
+    def rounds(key: str) -> str:  # how far apart the rounds the transport figures are medians of were
+        if spread is None:
+            return ""
+        k = len(calib["raw"]["transport"]["rounds"])
+        return f"; median of {k} rounds, which differed by up to {100 * spread[key]:.0f} % at one size"
+
     for key, what in [
         ("executor.wakeup_us", "median notify-to-running of a threading.Condition waiter"),
         ("executor.rclcpp_wait_us", "live single-threaded executor: delivery to first callback minus wake-up and dispatch"),
         ("executor.rclcpp_dispatch_us", "live single-threaded executor: gap between callbacks of one window"),
         ("executor.rclpy_wait_us", "as rclcpp_wait_us (the live executors are Python for both)"),
         ("executor.rclpy_dispatch_us", "as rclcpp_dispatch_us"),
-        ("transport.inter_process", "live pipe transport, one-way latency 64 B..1 MiB, linear fit"),
+        ("transport.inter_process", "live pipe transport, one-way latency 64 B..1 MiB, linear fit" + rounds("latency_us")),
         ("transport.intra_process", "live direct hand-over (buffer push + notify)"),
-        ("transport.serialize", "publisher thread CPU time of a live pipe send, 64 B..1 MiB, linear fit"),
+        ("transport.serialize", "publisher thread CPU time of a live pipe send, 64 B..1 MiB, linear fit"
+         + rounds("send_cpu_us")),
         ("scheduler.quantum_ms", "median run length of two spinning processes sharing one core"),
     ]:
         prov[key] = {"kind": "measured", "source": f"{source}: {what} ({when})"}
     if tr.get("receive") is not None:
         prov["transport.receive"] = {"kind": "measured", "source": (
             f"{source}: live pipe transport, the subscribing process's receiver thread CPU time per message "
-            f"(wait, read, decode, hand-over), 64 B..1 MiB, linear fit ({when})")}
+            f"(wait, read, decode, hand-over), 64 B..1 MiB, linear fit{rounds('receive_cpu_us')} ({when})")}
         prov["transport.receive_gil"] = {"kind": "derived", "source": (
             "the live runner's receiver thread is Python code holding the interpreter lock "
             "(rtsim/live/transport.py, receive_loop)")}

@@ -97,6 +97,28 @@ def test_calibration_merges_the_receive_thread_and_measured_wakeup_preemption():
     assert plat.provenance["transport.receive_gil"].kind == "derived"
 
 
+def test_transport_rounds_are_medians_and_their_spread_is_in_the_provenance():
+    from rtsim.live.calibrate import transport_spread
+
+    rounds = [{"latency_us": [40.0, 60.0], "send_cpu_us": [20.0, 30.0], "receive_cpu_us": [30.0, 45.0]},
+              {"latency_us": [44.0, 90.0], "send_cpu_us": [22.0, 50.0], "receive_cpu_us": [31.0, 68.0]},
+              {"latency_us": [42.0, 75.0], "send_cpu_us": [21.0, 40.0], "receive_cpu_us": [32.0, 50.0]}]
+    tr = {"sizes": [64, 65536], "latency_us": [42.0, 75.0], "send_cpu_us": [21.0, 40.0],
+          "receive_cpu_us": [31.0, 50.0], "rounds": rounds}
+    spread = transport_spread(tr)
+    assert spread["latency_us"] == pytest.approx(0.4)  # (90 - 60) / 75, the larger of the two sizes
+    assert spread["receive_cpu_us"] == pytest.approx(0.46)  # (68 - 45) / 50
+    assert transport_spread({"sizes": [64], "latency_us": [1.0]}) is None  # one round: no spread
+    calib = _calib()
+    calib["raw"] = {"transport": tr}
+    plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, calib))
+    assert "median of 3 rounds, which differed by up to 40 % at one size" in \
+        plat.provenance["transport.inter_process"].source
+    assert "up to 46 %" in plat.provenance["transport.receive"].source
+    assert "rounds" not in platform_from_dict(merge_calibration({"name": "host", "cores": 2}, _calib())) \
+        .provenance["transport.serialize"].source
+
+
 def test_a_kernel_that_makes_a_waking_thread_wait_keeps_the_default_granularity():
     plat = platform_from_dict(merge_calibration({"name": "host", "cores": 2}, _calib(fraction_waited=0.9)))
     assert plat.scheduler.wakeup_granularity_ms == 1.0
