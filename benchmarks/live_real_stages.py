@@ -1,14 +1,15 @@
 """Live with the real detector stages against the simulation, from profiles and replayed.
 
-The beta-VAE (config M, f32) and the optical-flow detector (config S, f32), Mono-ST on one core and
-Chain-MT as two processes on two cores: the live run executes the real stages on generated JPEG
+The beta-VAE (config M, f32) and the optical-flow detector (config S, f32), Mono-ST on one core,
+Mono-MT (rclpy's multi-threaded executor, a thread per core) and Chain-MT as two processes on two
+cores: the live run executes the real stages on generated JPEG
 frames (``meta.live``). Two simulations per point: one draws the stages' CPU times from the committed
 profiles (profiles/x86-dev/*.csv, column ``cpu_ms``: the prediction a user makes before deploying);
 the other replays, in order, the CPU time each callback instance took in that live run (its cost
 records in extra.csv), which leaves only the executor, scheduling and transport model to judge. Each
 point (0.6x and 1.3x the simulated onset) runs live twice, at nice -20.
 
-    python benchmarks/live_real_stages.py     # about 2 min
+    python benchmarks/live_real_stages.py     # about 3 min
 
 Writes docs/live-real-stages.md and benchmarks/results/live-real-stages.json.
 """
@@ -42,8 +43,8 @@ STAGES = {"bvae": ["bvae.preprocess", "bvae.encode", "bvae.score"],
 #: Chain-MT with two processes: the first stages, then the rest on their outputs (the optical-flow
 #: score takes both encodings, so its encoders stay with it)
 SPLIT = {"bvae": 2, "of": 2}
-#: (graph, cores): Mono-ST on one core, Chain-MT across two
-GRAPHS = [("mono-st", 1), ("chain-mt", 2)]
+#: (graph, cores): Mono-ST on one core, Mono-MT and Chain-MT across two
+GRAPHS = [("mono-st", 1), ("mono-mt", 2), ("chain-mt", 2)]
 GIL = {"bvae.score": True, "of.score": True}
 DURATION_S, WARMUP_S, REPEATS, NICE = 5.0, 1.0, 2, -20
 FRAMES, SEED = 32, 3
@@ -77,8 +78,10 @@ def scenario_dict(detector: str, config: str, graph: str, cores: int, rate: floa
             "topics": {"/image": dict(QOS)},
             "meta": {"live": {"detector": detector, "config": config, "frames": FRAMES}}}
     score = {"topic": "/ood/score", "bytes": 8}
-    if graph == "mono-st":
+    if graph in ("mono-st", "mono-mt"):
         data["processes"] = [_callback_proc("detector", "on_image", "/image", _work(detector, config, stages), score)]
+        if graph == "mono-mt":  # rclpy's MultiThreadedExecutor, a thread per core (the callback's group default)
+            data["processes"][0]["executor"] = {"kind": "multi_threaded", "threads": cores}
         data["chains"] = [{"name": "e2e", "from": "/image", "to": "detector/on_image"}]
     else:
         k = SPLIT[detector]
@@ -180,7 +183,7 @@ def main() -> None:
                         ratios.append(cost_ratio(tmp))
                 rows.append({"detector": detector, "config": config, "graph": graph, "cores": ncores, "point": label,
                              "rate_hz": data["sources"][0]["rate_hz"], "frame_bytes": jpeg,
-                             "mid_bytes": mid if graph != "mono-st" else None,
+                             "mid_bytes": mid if graph == "chain-mt" else None,
                              "sim": sim, "live": lives, "replayed": replays, "cost_ratio": ratios})
                 print(f"{detector} {config} {graph} {ncores}c {label} {data['sources'][0]['rate_hz']} Hz: "
                       f"sim {sim['mean_ms']:.2f} ms, live {[round(v['mean_ms'], 2) for v in lives]}, "
@@ -199,8 +202,8 @@ def write_report(out: dict, path: Path) -> None:
              f"Produced by `python benchmarks/live_real_stages.py` in {out['wall_s'] / 60:.1f} min, load average "
              f"{out['load_before']:.2f} / {out['load_after']:.2f}, live at nice {out['nice']}, "
              f"{out['duration_s']:g} s per run ({out['warmup_s']:g} s warm-up trimmed), {out['repeats']} live runs "
-             "per point, at 0.6x (below) and 1.3x (above) the simulated onset. Mono-ST on one core; Chain-MT "
-             "as two processes on two cores (beta-VAE: preprocess + encode | score; optical flow: preprocess "
+             "per point, at 0.6x (below) and 1.3x (above) the simulated onset. Mono-ST on one core; Mono-MT "
+             "(multi-threaded executor, two threads) and Chain-MT as two processes on two cores (beta-VAE: preprocess + encode | score; optical flow: preprocess "
              "+ flow | both encoders + score), the first publishing its stages' outputs (pickled). The live "
              "runs execute the real stages (fresh weights, generated JPEG frames).", "",
              "Two simulations of every point: **from profiles** draws each stage's CPU time from "
