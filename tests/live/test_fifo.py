@@ -52,17 +52,22 @@ def test_a_fifo_detector_keeps_its_time_beside_a_hog_and_an_other_one_does_not(t
     fifo = _exec_ms(tmp_path / "fifo", "detector/on_image")
     other = _exec_ms(tmp_path / "other", "detector/on_image")
     assert len(fifo) >= 60 and len(other) >= 60  # 40 Hz for 1.8 s after the warm-up
-    # 5 ms of work: under FIFO each instance takes about that, the hog (11 ms every 20 ms) waits
-    assert fifo.quantile(0.95) < 5.6
+    # 5 ms of work: under FIFO an instance takes about that, the hog (11 ms every 20 ms) waits; a
+    # shared virtual machine still stretches a few (its host runs other guests), so the bounds are
+    # on the median and on how many take far longer
+    assert fifo.median() < 5.4
+    assert (fifo > 6.5).mean() < 0.1
     # under SCHED_OTHER the hog's slices come between: the same work takes longer, often much longer
-    assert other.quantile(0.95) > fifo.quantile(0.95) + 1.0
+    assert other.median() > fifo.median() + 1.0
+    assert (other > 6.5).mean() > 0.25
     # the hog pays for it: its ticks stretch by the detector's work when the detector is FIFO
     hog = _exec_ms(tmp_path / "fifo", "mapper/tick")
     assert hog.median() > 11.5
     # the camera runs above the FIFO detector (as the simulator's ideal source): the hog does not
-    # delay its publishes, so the chain takes the detector's time plus the transport
-    e2e = live_result(tmp_path / "fifo").summary()["chains"]["e2e"]
-    assert e2e["p95_ms"] < 6.5
+    # delay its publishes, so few frames take 1.5 ms more than the detector's work (1-3 % measured;
+    # with the camera as SCHED_OTHER the hog held its thread in 15 % of the frames)
+    e2e = live_result(tmp_path / "fifo").measured_chains()["latency_ns"] / 1e6
+    assert len(e2e) >= 60 and (e2e > 6.5).mean() < 0.08
 
 
 def test_the_simulator_ranks_fifo_above_the_hog_as_well():
