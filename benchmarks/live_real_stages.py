@@ -108,7 +108,8 @@ def frame_bytes() -> int:
 
 
 def mid_message_bytes(detector: str, config: str) -> int:
-    """What Chain-MT's first process publishes, pickled: its stages' outputs for one real frame."""
+    """What Chain-MT's first process publishes, pickled: its stages' outputs for a real frame, once
+    the flow stage's stack is full."""
     from detectors.data import encode_jpeg, generate_run
     from detectors.genes import PAPER_CONFIGS
     from detectors.stages import build_stages, run_stages
@@ -145,7 +146,8 @@ def stats(summary: dict) -> dict:
 
 
 def cost_ratio(trace_dir: str) -> float:
-    """The live run's CPU work over the sampled (profile) work, all callbacks, warm-up included."""
+    """The live run's CPU work over the sampled (profile) work, all callbacks, every instance but each
+    callback's first (whose first calls fill caches and take ten times longer)."""
     c = live_work_costs(trace_dir)
     return float(sum(v["work_cpu_ms"][1:].sum() for v in c.values()) / sum(v["sampled_ms"][1:].sum() for v in c.values()))
 
