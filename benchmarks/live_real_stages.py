@@ -121,12 +121,12 @@ def mid_message_bytes(detector: str, config: str) -> int:
     return len(pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL))
 
 
-def replayed(data: dict, trace_dir: str) -> dict:
-    """``data`` with each callback's stages replaying the CPU time its instances took in the live run
-    of ``trace_dir``, in their order (split between the callback's stages in proportion to the
-    profile's means): the simulation then starts from the run's own costs, and what is left of the
-    error is the executor, scheduling and transport model's."""
-    costs = live_work_costs(trace_dir)
+def replayed(data: dict, costs: dict) -> dict:
+    """``data`` with each callback's stages replaying the CPU time its instances took in a live run
+    (``costs``: :func:`rtsim.live.results.live_work_costs` of its trace), in their order (split
+    between the callback's stages in proportion to the profile's means): the simulation then starts
+    from the run's own costs, and what is left of the error is the executor, scheduling and transport
+    model's."""
     data = copy.deepcopy(data)
     for proc in data["processes"]:
         for node in proc["nodes"]:
@@ -145,10 +145,10 @@ def stats(summary: dict) -> dict:
     return {"mean_ms": e["mean_ms"], "p95_ms": e["p95_ms"], "output_hz": summary["output_hz"]}
 
 
-def cost_ratio(trace_dir: str) -> float:
-    """The live run's CPU work over the sampled (profile) work, all callbacks, every instance but each
-    callback's first (whose first calls fill caches and take ten times longer)."""
-    c = live_work_costs(trace_dir)
+def cost_ratio(c: dict) -> float:
+    """The live run's CPU work over the sampled (profile) work (``c``: its
+    :func:`rtsim.live.results.live_work_costs`), all callbacks, every instance but each callback's
+    first (whose first calls fill caches and take ten times longer)."""
     return float(sum(v["work_cpu_ms"][1:].sum() for v in c.values()) / sum(v["sampled_ms"][1:].sum() for v in c.values()))
 
 
@@ -181,8 +181,9 @@ def main() -> None:
                     with tempfile.TemporaryDirectory() as tmp:
                         run_live(scenario(data), tmp, cores=cores_all[:ncores], nice=NICE)
                         lives.append(stats(live_result(tmp).summary()))
-                        replays.append(stats(simulate(scenario(replayed(data, tmp))).summary()))
-                        ratios.append(cost_ratio(tmp))
+                        costs = live_work_costs(tmp)
+                        replays.append(stats(simulate(scenario(replayed(data, costs))).summary()))
+                        ratios.append(cost_ratio(costs))
                 rows.append({"detector": detector, "config": config, "graph": graph, "cores": ncores, "point": label,
                              "rate_hz": data["sources"][0]["rate_hz"], "frame_bytes": jpeg,
                              "mid_bytes": mid if graph == "chain-mt" else None,

@@ -496,10 +496,7 @@ class PerCoreScheduler(CpuScheduler):
             self._start(job, core)
             self._want_balance()
             return
-        if packed is not None:
-            core = packed
-        else:
-            core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+        core = packed if packed is not None else self._home_core(th)
         self._place(th, core)
         cur = self.running[core]  # None: reserved for a thread going on in this instant
         if cur is not None and cur.thread.rank == 0 and \
@@ -517,6 +514,11 @@ class PerCoreScheduler(CpuScheduler):
         if packed is not None:
             self._want_balance()
 
+    def _home_core(self, th: SimThread) -> int:
+        """Where a waking thread with no idle core queues: its previous core, else the allowed core
+        with the shortest queue."""
+        return th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+
     def _pack_core(self, th: SimThread, waker: SimThread | None) -> int | None:
         """``wake_pack``: the waker's core if ``th`` (a CFS thread) may run there, nothing else runs
         or waits there, and that core's utilisation with ``th``'s own added is below the bound;
@@ -532,10 +534,12 @@ class PerCoreScheduler(CpuScheduler):
         load = sum(self._thread_util(t) for t in self.threads.values() if t.last_core == core and t is not th)
         return core if load + self._thread_util(th) < self.wake_pack else None
 
-    def _thread_util(self, th: SimThread, update: bool = False) -> float:
-        """``th``'s utilisation now: its running time averaged with PELT's half-life."""
+    def _thread_util(self, th: SimThread, update: bool = False, running: bool | None = None) -> float:
+        """``th``'s utilisation now: its running time averaged with PELT's half-life; ``running``:
+        whether it ran since its last update (None: look it up)."""
         now = self.env.now
-        running = any(j is not None and j.thread is th for j in self.running)
+        if running is None:
+            running = any(j is not None and j.thread is th for j in self.running)
         util = pelt_average(th.util, now - th.util_at, running)
         if update:
             th.util, th.util_at = util, now
@@ -624,7 +628,7 @@ class PerCoreScheduler(CpuScheduler):
             self._util_now(core)  # the idle time up to now
         if self.wake_pack is not None:
             self.threads[id(job.thread)] = job.thread
-            self._thread_util(job.thread, update=True)  # its time off a core up to now
+            self._thread_util(job.thread, update=True, running=False)  # its time off a core up to now
         now = self._begin(job, core)
         if self.eevdf:
             if job.thread.rank == 0:
@@ -641,7 +645,7 @@ class PerCoreScheduler(CpuScheduler):
         if self.idle_scan != "always" and job.core >= 0:
             self._util_now(job.core)  # the running time up to now
         if self.wake_pack is not None and job.core >= 0:
-            self._thread_util(job.thread, update=True)  # its running time up to now
+            self._thread_util(job.thread, update=True, running=True)  # its running time up to now
         if self.eevdf and job.thread.rank == 0 and job.core >= 0:
             self._update_curr(job)
         super()._stop(job)
@@ -895,7 +899,7 @@ class PerCoreScheduler(CpuScheduler):
         the running thread."""
         th = job.thread
         if core is None:
-            core = th.last_core if th.last_core in th.allowed else min(th.allowed, key=lambda c: len(self.rq[c]))
+            core = self._home_core(th)
         self._place_eevdf(th, core)
         job.queue = core
         self.rq[core].append(job)
