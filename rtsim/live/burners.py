@@ -2,7 +2,10 @@
 
 - :func:`burn_gil`: a pure-Python loop that holds the interpreter lock (an rclpy callback's Python
   code). It stops when the thread's CPU time (``time.thread_time_ns``) has advanced by the target, so
-  preemption by the OS or waiting for the GIL does not shorten the work.
+  preemption by the OS or waiting for the GIL does not shorten the work. It reads that clock rarely
+  (runs of iterations sized from a measured rate, as the native burner does): each read enters the
+  kernel, which then accounts the thread's run time and may hand the core to a thread waiting on it
+  (``update_curr``), as the Python code of a real callback, which makes no system call, would not.
 - :func:`burn_nogil`: native code that releases the interpreter lock for the whole burn (PyTorch or
   OpenCV kernels): ``hashlib.pbkdf2_hmac`` runs OpenSSL's PBKDF2 with the GIL released, a pure
   compute loop with no memory traffic whose CPU time is proportional to its iteration count. The count
@@ -28,15 +31,61 @@ TOPUP_MIN_NS = 25_000
 CHUNK_NS = 4_000_000
 
 
-def burn_gil(ns: int) -> int:
-    """Hold the GIL and the CPU for ``ns`` of this thread's CPU time. Returns the CPU ns spent."""
-    clock = time.thread_time_ns
-    start = clock()
-    end = start + int(ns)
+#: a GIL burn stops once less than this is left (one run of the loop costs a few microseconds)
+GIL_TOPUP_MIN_NS = 10_000
+#: the most one run of the Python loop aims at between two reads of the CPU clock
+GIL_CHUNK_NS = 1_000_000
+_gil_state = {"ns_per_iter": None}
+
+
+def _python_loop(n: int) -> int:
     x = 0
-    while clock() < end:
+    for _ in range(n):
         for i in range(200):
             x += i
+    return x
+
+
+def _gil_ns_per_iteration() -> float:
+    """CPU ns one run of the loop takes on this thread, measured once per process (best of three)."""
+    if _gil_state["ns_per_iter"] is None:
+        best = None
+        for _ in range(3):
+            t0 = time.thread_time_ns()
+            _python_loop(200)
+            rate = (time.thread_time_ns() - t0) / 200
+            best = rate if best is None else min(best, rate)
+        _gil_state["ns_per_iter"] = best
+    return _gil_state["ns_per_iter"]
+
+
+def burn_gil(ns: int) -> int:
+    """Hold the GIL and the CPU for ``ns`` of this thread's CPU time. Returns the CPU ns spent.
+
+    Runs of at most :data:`GIL_CHUNK_NS` between reads of the CPU clock: each aims at 90% of what
+    it covers with the current rate estimate (75% once less than a run is left) until less than
+    :data:`GIL_TOPUP_MIN_NS` is left, which one last run covers by the estimate; runs of 200 us or
+    more update the estimate. A 0.5 ms
+    burn reads the clock five or six times, most of them in its last tenth.
+    """
+    rate = _gil_ns_per_iteration()
+    clock = time.thread_time_ns
+    start = c0 = clock()
+    target = int(ns)
+    left = target
+    aim = 0.9
+    while left > GIL_TOPUP_MIN_NS:
+        iters = max(1, int(aim * min(left, GIL_CHUNK_NS) / rate))
+        _python_loop(iters)
+        c1 = clock()
+        if c1 - c0 >= 200_000:
+            rate = 0.5 * rate + 0.5 * (c1 - c0) / iters
+        left = target - (c1 - start)
+        aim = 0.9 if left > GIL_CHUNK_NS else 0.75
+        c0 = c1
+    _gil_state["ns_per_iter"] = rate
+    if left > rate / 2:  # the rest, by the estimate
+        _python_loop(round(left / rate))
     return clock() - start
 
 

@@ -84,7 +84,8 @@ def live_result(trace_dir: str | Path) -> SimResult:
 def live_work_costs(trace_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
     """Per callback key, in the order its instances ended: ``sampled_ms`` (the CPU work the scenario
     drew), ``work_cpu_ms`` (the CPU time the work really took: real stages or burners) and
-    ``callback_cpu_ms`` (the whole callback's, publishing included), from extra.csv's cost records."""
+    ``publish_ms`` (the wall time from the work's end to the callback's end: the publishing), from
+    extra.csv's cost records."""
     path = Path(trace_dir) / "extra.csv"
     try:
         extra = pd.read_csv(path, dtype={"topic": str, "key": str, "chain": str})
@@ -96,5 +97,5 @@ def live_work_costs(trace_dir: str | Path) -> dict[str, dict[str, np.ndarray]]:
         cpu = g["chain"].str.split(" ", expand=True).astype("int64")
         out[key] = {"sampled_ms": g["msg_id"].to_numpy(dtype=float) / 1e6,
                     "work_cpu_ms": cpu[0].to_numpy(dtype=float) / 1e6,
-                    "callback_cpu_ms": cpu[1].to_numpy(dtype=float) / 1e6}
+                    "publish_ms": cpu[1].to_numpy(dtype=float) / 1e6}
     return out

@@ -192,9 +192,12 @@ class ProcessWorker:
             self.publish(cb, topic, out, nbytes, origins)
         end = time.monotonic_ns()
         self.row(end, "callback_end", cb, tid=tid, cpu=current_cpu())
-        # what the instance cost: sampled CPU work, CPU used by the work and by the whole callback,
-        # wall time of the work and of the publishing
-        self.extra.append(("cost", end, None, target, cb.key, f"{cpu1 - cpu0} {time.thread_time_ns() - cpu0}",
+        # what the instance cost: sampled CPU work, CPU used by the work, wall time of the work and
+        # of the publishing. The CPU clock is not read after the publishing: a read enters the kernel,
+        # which accounts this thread's run time there and may hand the core to a thread the publishing
+        # just woke onto it (update_curr), so that this thread would wait, runnable, through its
+        # executor's post-callback code; a real executor makes no such call.
+        self.extra.append(("cost", end, None, target, cb.key, f"{cpu1 - cpu0} {end - work_end}",
                            work_end - start))
         for ch in self.sim.chains_by_key.get(cb.key, ()):
             o = origins.get(ch.from_topic)

@@ -114,7 +114,9 @@ def test_real_detector_stages_run_across_processes(tmp_path):
     assert len(pre["work_cpu_ms"]) == ends["on_image"]
     assert (pre["sampled_ms"] == 7.2).all()
     assert not (abs(pre["work_cpu_ms"] - 7.2) < 0.1).all()
-    assert (pre["callback_cpu_ms"] >= pre["work_cpu_ms"]).all()
+    # publishing the pickled stage outputs takes a while, mostly far less than the stages (on one
+    # core the score's process can take the core in the middle of a publish)
+    assert (pre["publish_ms"] > 0).all() and (pre["publish_ms"] < pre["work_cpu_ms"]).mean() > 0.5
     # the scenario gives the camera no size; the real JPEG frames are tens of kB: the run says so
     warnings = json.loads((tmp_path / "t" / "meta.json").read_text())["warnings"]
     assert any("source camera: publishes JPEG frames of" in w and "bytes: 0" in w for w in warnings)
