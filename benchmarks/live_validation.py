@@ -56,22 +56,23 @@ def _seg(name, ms, gil):
 
 
 def scenario(detector: str, graph: str, cores: int, rate_hz: float, background: float | None = None,
-             scheduler: dict | None = None, transport: dict | None = None) -> Scenario:
+             scheduler: dict | None = None, transport: dict | None = None, base: dict | None = None) -> Scenario:
     """One study configuration; graph ``chain-mt-pinned`` is Chain-MT with its last processes pinned
     to distinct cores (the preprocessing one left free). ``scheduler`` overrides fields of the
     platform's ``scheduler`` section (``{"runqueues": "per_core"}``), ``transport`` those of its
-    ``transport`` section."""
+    ``transport`` section; ``base``: a whole platform mapping to start from instead of the
+    :data:`PLATFORM` file (a stored study's ``platform``)."""
     stages = STAGES_MS[detector]
     pinned = graph == "chain-mt-pinned"
     graph = "chain-mt" if pinned else graph
     qos = {"history": "keep_last", "depth": 1, "reliability": "best_effort"}
-    plat = {"base": PLATFORM, "cores": cores}
+    plat = {"base": PLATFORM, "cores": cores} if base is None else {**base, "cores": cores}
     if background:
         plat["background"] = {"threads_per_core": background}
     if scheduler:
-        plat["scheduler"] = dict(scheduler)
+        plat["scheduler"] = {**plat.get("scheduler", {}), **scheduler} if base is not None else dict(scheduler)
     if transport:
-        plat["transport"] = dict(transport)
+        plat["transport"] = {**plat.get("transport", {}), **transport} if base is not None else dict(transport)
     base = {"name": f"{detector}-{graph}-{cores}c", "platform": plat,
             "run": {"duration_s": DURATION_S, "warmup_s": WARMUP_S, "seed": SEED},
             "sources": [{"name": "camera", "topic": "/image", "rate_hz": rate_hz, "bytes": FRAME_BYTES}],

@@ -21,12 +21,18 @@ from rtsim.scenario import load_scenario
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object on stdout.")
 @click.option("--perfetto", type=click.Path(path_type=Path), default=None,
               help="Write a Chrome/Perfetto trace JSON (threads, cores, callbacks, message flows) here.")
-def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto):
+@click.option("--overhead-sensitivity", "sensitivity", type=float, default=None, is_flag=False, flag_value=2.0,
+              metavar="FACTOR", help="Also simulate with each group of the platform's overheads (executor, "
+              "latency, receive, serialize) divided and multiplied by FACTOR (default 2), one group at a "
+              "time, and report each chain's range of mean and p95 latency.")
+def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto, sensitivity):
     """Simulate SCENARIO and summarise chains, callbacks and topics."""
     from rtsim.engine import simulate as run
     from rtsim.report.simulation import summary_markdown, write_simulation_report
     from rtsim.results import clean_json
 
+    if sensitivity is not None and not sensitivity > 1:
+        raise click.BadParameter(f"must be above 1 (got {sensitivity:g})", param_hint="--overhead-sensitivity")
     sc = load_scenario(scenario, overrides)
     t0 = time.perf_counter()
     result = run(sc, seed=seed, duration_s=duration, base_dir=scenario.resolve().parent,
@@ -35,6 +41,12 @@ def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto):
     summary = clean_json(result.summary())
     click.echo(f"simulated {summary['duration_s']:g} s of '{sc.name}' in {wall:.2f} s wall "
                f"({len(result.callbacks)} callback executions)", err=True)
+    if sensitivity is not None:
+        from rtsim.engine.sensitivity import overhead_sensitivity
+
+        summary["sensitivity"] = clean_json(overhead_sensitivity(
+            sc, sensitivity, seed=seed, duration_s=duration, base_dir=scenario.resolve().parent,
+            central=result.summary(), progress=lambda m: click.echo(m, err=True)))
     if out is not None:
         files = write_simulation_report(result, out, fmt)
         click.echo(f"wrote {len(files)} files to {out}/ (summary.md, summary.json, tables, plots)", err=True)
@@ -47,3 +59,21 @@ def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto):
         click.echo(json.dumps(summary))
     elif out is None:
         click.echo(summary_markdown(summary))
+    if sensitivity is not None and not as_json:
+        click.echo(sensitivity_markdown(summary["sensitivity"]))
+
+
+def sensitivity_markdown(sens: dict) -> str:
+    """The chains' latency ranges of ``rtsim simulate --overhead-sensitivity`` as a Markdown table."""
+    f = sens["factor"]
+    if not sens["groups"]:
+        return ("Overhead sensitivity: the platform models no executor, latency, receive or serialisation "
+                "overheads, so there is nothing to vary.")
+    lines = [f"Overhead sensitivity (each group of the platform's overheads x{1 / f:.3g} and x{f:.3g}, one at a time):",
+             "", "| chain | mean ms | p95 ms | lowest p95 | highest p95 |", "|---|---|---|---|---|"]
+    for name, c in sens["chains"].items():
+        lines.append(f"| {name} | {c['mean_ms'][0]:.2f} - {c['mean_ms'][1]:.2f} | {c['p95_ms'][0]:.2f} - "
+                     f"{c['p95_ms'][1]:.2f} | {c['lowest_p95']} | {c['highest_p95']} |")
+    lo, hi = sens["output_hz"]
+    lines.append(f"\nOutput rate {lo:.1f} - {hi:.1f} Hz.")
+    return "\n".join(lines)

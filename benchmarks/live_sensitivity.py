@@ -1,0 +1,124 @@
+"""Which live-study predictions hinge on the microsecond-scale overheads, and does the live figure
+fall inside the range they span?
+
+For a stored run of benchmarks/live_validation.py, every configuration's below- and near-onset
+points are simulated again with the platform the study itself used (the ``platform`` it stored, so
+the central figures are the study's own) and with each group of that platform's overheads (executor
+wake-up and bookkeeping, transport latency, receive thread, serialisation) divided and multiplied by
+a factor, one group at a time (``rtsim.engine.sensitivity``, what ``rtsim simulate
+--overhead-sensitivity`` runs). The factor's default, 2, is about how far this host's calibrations
+moved between studies (executor wait 36 against 89 us, a 64 KiB receive 45 against 68 us). Each
+row: the live mean and p95, the simulated error as calibrated and the range of errors over the
+variants, the range's width and the variant that gave the highest p95. Then, below the onset: which
+predictions move by more than 5 points, and for each miss as calibrated (mean beyond 10 %, p95 beyond
+15 %) whether some variant meets the target (a prediction on an edge the overheads decide) or none
+does (something the model lacks).
+
+    python benchmarks/live_sensitivity.py [--live benchmarks/results/live-validation.json] [--factor 2] [--json OUT]
+
+No live runs: simulation only (about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.live_resimulate import live_numbers  # noqa: E402
+from benchmarks.live_validation import rel, scenario  # noqa: E402
+from rtsim.atomic_io import write_json_atomic  # noqa: E402
+from rtsim.engine.sensitivity import overhead_sensitivity  # noqa: E402
+
+POINTS = ("below", "near")
+TARGETS = {"mean_ms": 0.10, "p95_ms": 0.15}  # below the onset (issue 7)
+
+
+def point_band(entry: dict, label: str, platform: dict, factor: float) -> dict:
+    """The central figures and the ranges of one point, averaged over the live repeats' backgrounds
+    as the study averaged its simulations."""
+    p = entry["points"][label]
+    per_run = []
+    for v in p["live"]:
+        sc = scenario(entry["detector"], entry["graph"], entry["cores"], p["rate_hz"], v.get("background"),
+                      base=platform)
+        per_run.append(overhead_sensitivity(sc, factor))
+    names = list(per_run[0]["variants"])
+    fig = {n: {k: float(np.mean([r["variants"][n]["chains"]["e2e"][k] for r in per_run]))
+               for k in ("mean_ms", "p95_ms")} for n in names}
+    hi = max(names, key=lambda n: fig[n]["p95_ms"])
+    return {"central": fig["as calibrated"], "variants": fig, "highest_p95": hi,
+            "range": {k: [min(f[k] for f in fig.values()), max(f[k] for f in fig.values())]
+                      for k in ("mean_ms", "p95_ms")}}
+
+
+def _pct(x):
+    return f"{100 * x:+.1f} %"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--live", type=Path, default=ROOT / "benchmarks" / "results" / "live-validation.json")
+    ap.add_argument("--factor", type=float, default=2.0)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    raw = args.live.read_bytes()
+    study = json.loads(raw)
+    if not study.get("platform"):
+        raise SystemExit(f"{args.live}: no stored platform (studies before the eleventh did not store one)")
+    rows = []
+    for entry in study["results"]:
+        live = live_numbers(entry)
+        row = {"detector": entry["detector"], "graph": entry["graph"], "cores": entry["cores"], "points": {}}
+        for label in POINTS:
+            band = point_band(entry, label, study["platform"], args.factor)
+            band["live"] = {k: live[label][k] for k in ("mean_ms", "p95_ms")}
+            row["points"][label] = band
+        rows.append(row)
+        print(f"{entry['detector']} {entry['graph']} {entry['cores']}c done", file=sys.stderr, flush=True)
+    f = args.factor
+    print(f"Live numbers and platform: {args.live.name} (sha256 {hashlib.sha256(raw).hexdigest()[:12]}); each "
+          f"overhead group x{1 / f:.3g} and x{f:.3g}, one at a time. Errors: (simulated - live) / live.\n")
+    print("| configuration | point | live mean ms | mean error (range) | live p95 ms | p95 error (range) | "
+          "range width, points (mean, p95) | highest p95 from |")
+    print("|---|---|---|---|---|---|---|---|")
+    sensitive, reachable, structural = [], [], []
+    for row in rows:
+        name = f"{row['detector']} {row['graph']} {row['cores']}c"
+        for label in POINTS:
+            b = row["points"][label]
+            lv, c, r = b["live"], b["central"], b["range"]
+            err = {k: rel(c[k], lv[k]) for k in ("mean_ms", "p95_ms")}
+            lo = {k: rel(r[k][0], lv[k]) for k in ("mean_ms", "p95_ms")}
+            hi = {k: rel(r[k][1], lv[k]) for k in ("mean_ms", "p95_ms")}
+            width = {k: 100 * (hi[k] - lo[k]) for k in ("mean_ms", "p95_ms")}
+            b["errors"] = {"central": err, "low": lo, "high": hi}
+            print(f"| {name} | {label} | {lv['mean_ms']:.2f} | {_pct(err['mean_ms'])} ({_pct(lo['mean_ms'])} .. "
+                  f"{_pct(hi['mean_ms'])}) | {lv['p95_ms']:.2f} | {_pct(err['p95_ms'])} ({_pct(lo['p95_ms'])} .. "
+                  f"{_pct(hi['p95_ms'])}) | {width['mean_ms']:.1f}, {width['p95_ms']:.1f} | {b['highest_p95']} |")
+            if label != "below":
+                continue
+            if max(width.values()) > 5:
+                sensitive.append(name)
+            for k, tol in TARGETS.items():
+                if abs(err[k]) > tol:  # a miss as calibrated: does some variant meet the target?
+                    ok = any(abs(rel(v[k], lv[k])) <= tol for v in b["variants"].values())
+                    (reachable if ok else structural).append(f"{name} {k[:-3]}")
+    print(f"\nBelow the onset, predictions that move by more than 5 points over the variants: "
+          f"{', '.join(sensitive) or 'none'}. Misses as calibrated that some variant meets: "
+          f"{', '.join(reachable) or 'none'}; that none meets: {', '.join(structural) or 'none'}.")
+    if args.json:
+        write_json_atomic(args.json, {"live_file": args.live.name, "sha256": hashlib.sha256(raw).hexdigest(),
+                                      "factor": f, "rows": rows}, indent=1)
+        print(f"wrote {args.json}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
