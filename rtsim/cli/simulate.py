@@ -50,6 +50,11 @@ def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto, s
     if out is not None:
         files = write_simulation_report(result, out, fmt)
         click.echo(f"wrote {len(files)} files to {out}/ (summary.md, summary.json, tables, plots)", err=True)
+        if sensitivity is not None:
+            from rtsim.atomic_io import write_json_atomic
+
+            write_json_atomic(Path(out) / "sensitivity.json", summary["sensitivity"], indent=1)
+            click.echo(f"wrote {out}/sensitivity.json (the overhead variants and each chain's ranges)", err=True)
     if perfetto is not None:
         from rtsim.report.perfetto import write_perfetto
 

@@ -71,10 +71,9 @@ def overhead_sensitivity(scenario: Scenario, factor: float = 2.0, *, seed: int |
     """Simulate ``scenario`` with each overhead group of its platform divided and multiplied by
     ``factor`` (> 1), one group at a time (groups that cost nothing are skipped). ``central``: the
     unchanged run's summary if already computed. Returns ``{"factor", "groups" (those scaled),
-    "variants": {NAME: {"chains":
-    {CHAIN: {mean_ms, p95_ms}}, "output_hz"}}, "chains": {CHAIN: {"mean_ms": [lo, hi], "p95_ms":
-    [lo, hi], "lowest_p95", "highest_p95"}}, "output_hz": [lo, hi]}``, the ranges over the variants and
-    the unchanged run (named ``"as calibrated"``)."""
+    "variants": {NAME: {"chains": {CHAIN: {mean_ms, p95_ms}}, "output_hz"}}, "chains": {CHAIN:
+    {"mean_ms": [lo, hi], "p95_ms": [lo, hi], "lowest_p95", "highest_p95"}}, "output_hz": [lo, hi]}``:
+    the ranges over the variants and the unchanged run (named ``"as calibrated"``)."""
     from rtsim.engine import simulate
 
     if not factor > 1:

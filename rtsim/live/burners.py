@@ -65,8 +65,8 @@ def burn_gil(ns: int) -> int:
     Runs of at most :data:`GIL_CHUNK_NS` between reads of the CPU clock: each aims at 90% of what
     it covers with the current rate estimate (75% once less than a run is left) until less than
     :data:`GIL_TOPUP_MIN_NS` is left, which one last run covers by the estimate; runs of 200 us or
-    more update the estimate. A 0.5 ms
-    burn reads the clock five or six times, most of them in its last tenth.
+    more update the estimate. A 0.5 ms burn reads the clock about five times, most of them in its
+    last tenth; a 60 ms one about seventy.
     """
     rate = _gil_ns_per_iteration()
     clock = time.thread_time_ns

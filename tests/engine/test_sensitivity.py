@@ -100,8 +100,10 @@ def test_simulate_reports_the_ranges(tmp_path):
     lo, hi = sens["chains"]["e2e"]["mean_ms"]
     assert lo <= out["chains"]["e2e"]["mean_ms"] <= hi and hi > lo
     assert "overhead sensitivity:" in p.stderr  # progress
-    md = rtsim("simulate", sc, "--duration", "6", "--overhead-sensitivity")
+    md = rtsim("simulate", sc, "--duration", "6", "--overhead-sensitivity", "--out", tmp_path / "rep")
     assert md.returncode == 0 and "Overhead sensitivity (each group of the platform's overheads x0.5 and x2" in md.stdout
+    stored = json.loads((tmp_path / "rep" / "sensitivity.json").read_text())
+    assert stored["factor"] == 2 and len(stored["variants"]) == len(sens["variants"]) and "sensitivity.json" in md.stderr
 
 
 def test_simulate_rejects_a_factor_not_above_one():
