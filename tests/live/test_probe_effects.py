@@ -56,7 +56,8 @@ def test_the_cpu_clock_is_not_read_after_a_callback_publishes(monkeypatch):
     assert reads and max(reads) < sends[0]  # every read before the message left
     cost = [x for x in worker.extra if x[0] == "cost"]
     work_cpu, publish_ns = (int(v) for v in cost[0][5].split())
-    assert abs(work_cpu - 2_000_000) < 200_000 and 0 < publish_ns < 2_000_000
+    # the 2 ms burn (its accuracy is test_burners' business) and the publishing's wall time
+    assert 1_500_000 < work_cpu < 4_000_000 and 0 < publish_ns < 2_000_000
 
 
 def test_the_gil_burner_reads_the_cpu_clock_a_few_times(monkeypatch):
