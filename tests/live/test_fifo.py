@@ -64,10 +64,11 @@ def test_a_fifo_detector_keeps_its_time_beside_a_hog_and_an_other_one_does_not(t
     hog = _exec_ms(tmp_path / "fifo", "mapper/tick")
     assert hog.median() > 11.5
     # the camera runs above the FIFO detector (as the simulator's ideal source): the hog does not
-    # delay its publishes, so few frames take 1.5 ms more than the detector's work (1-3 % measured;
-    # with the camera as SCHED_OTHER the hog held its thread in 15 % of the frames)
+    # delay its publishes, so few frames take 1.5 ms more than the detector's work (1-3 % measured,
+    # 0-5.5 % in 12 runs on a slow hour of the shared host and 8.2 % once; with the camera as
+    # SCHED_OTHER the hog held its thread in 15 % of the frames)
     e2e = live_result(tmp_path / "fifo").measured_chains()["latency_ns"] / 1e6
-    assert len(e2e) >= 60 and (e2e > 6.5).mean() < 0.08
+    assert len(e2e) >= 60 and (e2e > 6.5).mean() < 0.11
 
 
 def test_the_simulator_ranks_fifo_above_the_hog_as_well():
