@@ -27,36 +27,14 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.live_resimulate import live_numbers  # noqa: E402
-from benchmarks.live_validation import rel, scenario  # noqa: E402
+from benchmarks.live_validation import TARGETS, point_sensitivity, rel  # noqa: E402
 from rtsim.atomic_io import write_json_atomic  # noqa: E402
-from rtsim.engine.sensitivity import overhead_sensitivity  # noqa: E402
 
 POINTS = ("below", "near")
-TARGETS = {"mean_ms": 0.10, "p95_ms": 0.15}  # below the onset (issue 7)
-
-
-def point_band(entry: dict, label: str, platform: dict, factor: float) -> dict:
-    """The central figures and the ranges of one point, averaged over the live repeats' backgrounds
-    as the study averaged its simulations."""
-    p = entry["points"][label]
-    per_run = []
-    for v in p["live"]:
-        sc = scenario(entry["detector"], entry["graph"], entry["cores"], p["rate_hz"], v.get("background"),
-                      base=platform)
-        per_run.append(overhead_sensitivity(sc, factor))
-    names = list(per_run[0]["variants"])
-    fig = {n: {k: float(np.mean([r["variants"][n]["chains"]["e2e"][k] for r in per_run]))
-               for k in ("mean_ms", "p95_ms")} for n in names}
-    hi = max(names, key=lambda n: fig[n]["p95_ms"])
-    return {"central": fig["as calibrated"], "variants": fig, "highest_p95": hi,
-            "range": {k: [min(f[k] for f in fig.values()), max(f[k] for f in fig.values())]
-                      for k in ("mean_ms", "p95_ms")}}
 
 
 def _pct(x):
@@ -78,7 +56,7 @@ def main() -> None:
         live = live_numbers(entry)
         row = {"detector": entry["detector"], "graph": entry["graph"], "cores": entry["cores"], "points": {}}
         for label in POINTS:
-            band = point_band(entry, label, study["platform"], args.factor)
+            band = point_sensitivity(entry, label, study["platform"], args.factor)
             band["live"] = {k: live[label][k] for k in ("mean_ms", "p95_ms")}
             row["points"][label] = band
         rows.append(row)

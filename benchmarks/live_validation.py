@@ -10,12 +10,18 @@ the 1.3x point. The work is synthetic CPU burning shaped like the detectors' sta
     python benchmarks/live_validation.py            # the full study (~10-12 min)
     python benchmarks/live_validation.py --quick    # one configuration, a smoke test
 
+    python benchmarks/live_validation.py --report-from benchmarks/results/live-validation.json
+                                                    # the page again from a stored study, no live runs
+
 Writes docs/live-validation.md, docs/live-validation-*.png and benchmarks/results/live-validation.json.
+The page ends with how far each group of the platform's overheads, halved and doubled, moves the
+below-onset predictions (``rtsim.engine.sensitivity``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -150,6 +156,65 @@ def live_point(sc: Scenario, cores: list[int]) -> dict:
     return out
 
 
+def point_sensitivity(entry: dict, label: str, platform: dict, factor: float = 2.0) -> dict:
+    """One study point simulated on ``platform`` (a stored study's) as calibrated and with each
+    overhead group divided and multiplied by ``factor`` (``rtsim.engine.sensitivity``), averaged over
+    the live repeats' backgrounds as the study averages its simulations: ``{"central", "variants":
+    {NAME: {mean_ms, p95_ms}}, "highest_p95", "range": {mean_ms: [lo, hi], p95_ms: [lo, hi]}}``."""
+    from rtsim.engine.sensitivity import overhead_sensitivity
+
+    p = entry["points"][label]
+    per_run = [overhead_sensitivity(scenario(entry["detector"], entry["graph"], entry["cores"], p["rate_hz"],
+                                             v.get("background"), base=platform), factor) for v in p["live"]]
+    names = list(per_run[0]["variants"])
+    fig = {n: {k: float(np.mean([r["variants"][n]["chains"]["e2e"][k] for r in per_run]))
+               for k in ("mean_ms", "p95_ms")} for n in names}
+    return {"central": fig["as calibrated"], "variants": fig,
+            "highest_p95": max(names, key=lambda n: fig[n]["p95_ms"]),
+            "range": {k: [min(f[k] for f in fig.values()), max(f[k] for f in fig.values())]
+                      for k in ("mean_ms", "p95_ms")}}
+
+
+TARGETS = {"mean_ms": 0.10, "p95_ms": 0.15}  # below the onset
+
+
+def sensitivity_lines(study: dict, factor: float = 2.0) -> list[str]:
+    """The report's section on how far the below-onset predictions move with the overheads (each
+    group x1/factor and x factor on the study's own platform), and which misses some variant meets."""
+    if not study.get("platform"):
+        return []
+    rows, sensitive, edge, lacking = [], [], [], []
+    for e in study["results"]:
+        b = point_sensitivity(e, "below", study["platform"], factor)
+        lv = {k: float(np.mean([v[k] for v in e["points"]["below"]["live"]])) for k in TARGETS}
+        err = {k: rel(b["central"][k], lv[k]) for k in TARGETS}
+        lo = {k: rel(b["range"][k][0], lv[k]) for k in TARGETS}
+        hi = {k: rel(b["range"][k][1], lv[k]) for k in TARGETS}
+        name = f"{e['detector']} {e['graph']} {e['cores']}c"
+        if max(100 * (hi[k] - lo[k]) for k in TARGETS) > 5:
+            sensitive.append(name)
+            rows.append(f"| {e['detector']} | {e['graph']} | {e['cores']} | {_pct(err['mean_ms'])} | "
+                        f"{_pct(lo['mean_ms'])} .. {_pct(hi['mean_ms'])} | {_pct(err['p95_ms'])} | "
+                        f"{_pct(lo['p95_ms'])} .. {_pct(hi['p95_ms'])} | {b['highest_p95']} |")
+        for k, tol in TARGETS.items():
+            if abs(err[k]) > tol:
+                ok = any(abs(rel(v[k], lv[k])) <= tol for v in b["variants"].values())
+                (edge if ok else lacking).append(f"{name} {k[:-3]}")
+    out = ["## How far the overheads move the below-onset predictions", "",
+           f"Each group of the study's platform overheads (executor, latency, receive, serialize) x{1 / factor:.3g} "
+           f"and x{factor:.3g}, one at a time (`rtsim simulate --overhead-sensitivity`; "
+           "`benchmarks/live_sensitivity.py` for the near points too). Configurations whose errors move by "
+           "more than 5 points:", ""]
+    if rows:
+        out += ["| detector | graph | cores | mean error | range | p95 error | range | highest p95 from |",
+                "|---|---|---|---|---|---|---|---|", *rows]
+    else:
+        out += ["none."]
+    out += ["", f"- misses that some overhead variant meets (a prediction on an edge): {', '.join(edge) or 'none'}",
+            f"- misses that no variant meets (something the model lacks): {', '.join(lacking) or 'none'}", ""]
+    return out
+
+
 def _mean_stats(points: list[dict]) -> dict:
     return {k: float(np.mean([p[k] for p in points])) for k in ("mean_ms", "p95_ms", "output_hz", "input_hz")}
 
@@ -230,7 +295,9 @@ def summarise(entry: dict) -> dict:
     return out
 
 
-def write_report(study: dict, out_md: Path, cmd: str) -> None:
+def write_report(study: dict, out_md: Path, cmd: str, regenerated_from: str | None = None) -> None:
+    """docs/live-validation.md and its plot for ``study``; ``regenerated_from``: the stored study file
+    the page is written again from (no live runs)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -251,7 +318,9 @@ def write_report(study: dict, out_md: Path, cmd: str) -> None:
              f"{NICE} (so that other users' CPU-bound programs barely reach them; the background probe, "
              "at the same niceness, measures what does and the simulation includes it). Each live point ran "
              f"{DURATION_S:g} s ({WARMUP_S:g} s warm-up trimmed), {REPEATS} times; the simulation uses the same "
-             "seed, hence the same sampled execution times.", "",
+             "seed, hence the same sampled execution times."
+             + (f" This page was written again from {regenerated_from} (`python benchmarks/live_validation.py "
+                f"--report-from {regenerated_from}`, no live runs)." if regenerated_from else ""), "",
              "Errors are (simulated - live) / live, live = mean of the repeats; spread = (max - min) / mean of "
              "the live repeats, the floor any prediction is judged against. Targets below the onset: "
              "mean within 10%, p95 within 15%; onset within 10%.", "",
@@ -290,6 +359,8 @@ def write_report(study: dict, out_md: Path, cmd: str) -> None:
               f"- below the onset, mean within 10%: {ok_mean} of {len(sums)} configurations",
               f"- below the onset, p95 within 15%: {ok_p95} of {len(sums)}",
               f"- onset within 10%: {ok_on} of {len(sums)}", ""]
+    print("overhead sensitivity of the below-onset points (simulation only, about 15 s)", flush=True)
+    lines += sensitivity_lines(study)
     # plots: latency against rate, one panel per configuration
     n = len(res)
     cols = min(4, n)
@@ -329,8 +400,18 @@ def main() -> None:
     ap.add_argument("--calibrate", action="store_true",
                     help="first run rtsim calibrate on the study's cores (at the study's niceness) and merge it into "
                          f"profiles/platforms/{PLATFORM}.yaml, so that the simulations use this hour's costs")
+    ap.add_argument("--report-from", type=Path, default=None, metavar="JSON",
+                    help="no live runs: write the report (--out) again from a stored study")
     args = ap.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    if args.report_from is not None:
+        study = json.loads(args.report_from.read_text())
+        src = args.report_from.resolve()
+        src = src.relative_to(ROOT) if src.is_relative_to(ROOT) else src
+        write_report(study, args.out, "python benchmarks/live_validation.py"
+                     + (" --calibrate" if study.get("calibrated_first") else ""), regenerated_from=str(src))
+        print(f"wrote {args.out} (and its plot) from {args.report_from}")
+        return
     import socket
 
     from rtsim.live.calibrate import _cpu_model
