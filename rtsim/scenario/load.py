@@ -113,6 +113,10 @@ def scenario_from_dict(data: dict, *, file: str | Path | None = None, base_dir: 
     """Validate a raw mapping (fields, then the graph's cross-references)."""
     data = copy.deepcopy(data)
     data["platform"] = _resolve_platform(data.get("platform"), file)
+    if "overheads" in data:
+        factors = _overhead_factors(data.pop("overheads"), file)
+        data["platform"] = _scaled_overheads(data["platform"], factors)
+        data["meta"] = {**(data.get("meta") or {}), "overheads": factors}
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -120,6 +124,34 @@ def scenario_from_dict(data: dict, *, file: str | Path | None = None, base_dir: 
         raise ScenarioError(_clean_msg(err["msg"]), file=file, field=_field_path(data, err["loc"])) from None
     check_graph(scenario, file=file, base_dir=base_dir)
     return scenario
+
+
+def _overhead_factors(raw: Any, file) -> dict[str, float]:
+    """``overheads: {GROUP: FACTOR}``: the platform's overhead groups (rtsim.engine.sensitivity.GROUPS)
+    scaled for this scenario, each factor a number above 0."""
+    from rtsim.engine.sensitivity import GROUPS
+
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"must be a mapping of overhead groups ({', '.join(GROUPS)}) to factors",
+                            file=file, field="overheads")
+    out = {}
+    for group, factor in raw.items():
+        if group not in GROUPS:
+            raise ScenarioError(f"unknown overhead group (one of {', '.join(GROUPS)})", file=file,
+                                field=f"overheads.{group}")
+        if isinstance(factor, bool) or not isinstance(factor, int | float) or not factor > 0:
+            raise ScenarioError(f"must be a number above 0, got {factor!r}", file=file, field=f"overheads.{group}")
+        out[group] = float(factor)
+    return out
+
+
+def _scaled_overheads(platform: Platform | dict, factors: dict[str, float]) -> Platform:
+    from rtsim.engine.sensitivity import scaled_platform
+
+    plat = platform if isinstance(platform, Platform) else Platform.model_validate(platform)
+    for group, factor in factors.items():
+        plat = scaled_platform(plat, group, factor)
+    return plat
 
 
 def _resolve_platform(raw: Any, file) -> Platform | dict:

@@ -110,3 +110,66 @@ def test_simulate_rejects_a_factor_not_above_one():
     p = rtsim("simulate", ROOT / "scenarios" / "examples" / "two-stage.yaml", "--overhead-sensitivity", "0.5")
     assert p.returncode == 2 and "--overhead-sensitivity" in p.stderr and "above 1" in p.stderr
     assert "Traceback" not in p.stderr
+
+
+# -- the scenario field ``overheads`` (what --set and --grid vary) ----------------------------------
+
+def _raw(overheads=None) -> dict:
+    sc = _two_processes(transport={"inter_process": {"fixed_us": 500, "per_kib_us": 100}},
+                        executor={"wakeup_us": 200})
+    raw = sc.model_dump(mode="json", exclude={"platform"})
+    raw["platform"] = {"cores": 2, "transport": {"inter_process": {"fixed_us": 500, "per_kib_us": 100}},
+                       "executor": {"wakeup_us": 200}}
+    if overheads is not None:
+        raw["overheads"] = overheads
+    return raw
+
+
+def test_the_overheads_field_scales_the_platform_groups():
+    from rtsim.scenario.load import scenario_from_dict
+
+    sc = scenario_from_dict(_raw({"executor": 3, "latency": 0.5}))
+    assert sc.platform.executor.wakeup_us == pytest.approx(600)
+    assert sc.platform.transport.inter_process.fixed_us == pytest.approx(250)
+    assert sc.platform.transport.inter_process.per_kib_us == pytest.approx(50)
+    assert sc.meta["overheads"] == {"executor": 3.0, "latency": 0.5}
+    # a scenario written back out and read again is not scaled twice
+    again = scenario_from_dict(sc.model_dump(mode="json"))
+    assert again.platform.executor.wakeup_us == pytest.approx(600)
+
+
+def test_overheads_set_on_the_command_line_move_the_latency(tmp_path):
+    import yaml
+
+    from rtsim.scenario import load_scenario
+    from rtsim.engine import simulate
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(_raw()))
+    base = simulate(load_scenario(path)).summary()["chains"]["e2e"]["mean_ms"]
+    doubled = simulate(load_scenario(path, ["overheads.latency=2"])).summary()["chains"]["e2e"]["mean_ms"]
+    assert doubled - base == pytest.approx(1.1, abs=1e-6)  # the chain's 1.1 ms of latency, once more
+
+
+@pytest.mark.parametrize("value, field, reason", [
+    ({"serialise": 2}, "overheads.serialise", "unknown overhead group"),
+    ({"receive": 0}, "overheads.receive", "must be a number above 0"),
+    ({"executor": "fast"}, "overheads.executor", "must be a number above 0"),
+    (2, "overheads", "must be a mapping"),
+])
+def test_bad_overheads_name_the_field(value, field, reason):
+    from rtsim.errors import ScenarioError
+    from rtsim.scenario.load import scenario_from_dict
+
+    with pytest.raises(ScenarioError) as exc:
+        scenario_from_dict(_raw(value), file="s.yaml")
+    assert exc.value.field == field and reason in exc.value.reason
+
+
+def test_a_sweep_over_overheads_gives_each_its_onset(tmp_path):
+    sc = ROOT / "scenarios" / "paper" / "of" / "rpi-cpu" / "L-f32-chain-mt-keep-last.yaml"
+    p = rtsim("sweep", sc, "--rates", "1:6:1", "--grid", "overheads.serialize=0.5,2", "--duration", "20",
+              "--store", tmp_path / "store", "--jobs", "1", "--json")
+    assert p.returncode == 0, p.stderr
+    onsets = {o["grid"]["overheads.serialize"]: o["backlog_onset_hz"] for o in json.loads(p.stdout)["onsets"]}
+    assert onsets[0.5] > 2 * onsets[2]  # halving the serialisation more than doubles the sustainable rate
