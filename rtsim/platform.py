@@ -240,6 +240,49 @@ class Platform(_Strict):
         return measured_on.cpu.speed / self.cpu.speed
 
 
+#: the groups of a platform's overheads that `overheads:` and `--overhead-sensitivity` scale, each as a whole
+OVERHEAD_GROUPS = ("executor", "latency", "receive", "serialize")
+_EXECUTOR_FIELDS = ("wakeup_us", "rclcpp_wait_us", "rclcpp_dispatch_us", "rclpy_wait_us", "rclpy_dispatch_us")
+
+
+def _lin(c: LinearCost, f: float) -> LinearCost:
+    return c.model_copy(update={"fixed_us": c.fixed_us * f, "per_kib_us": c.per_kib_us * f})
+
+
+def has_overheads(platform: Platform, group: str) -> bool:
+    """Whether ``group`` costs anything on ``platform`` (scaling nothing is no variant)."""
+    t, e = platform.transport, platform.executor
+    costs = {
+        "executor": [getattr(e, k) for k in _EXECUTOR_FIELDS],
+        "latency": [t.inter_process.fixed_us, t.inter_process.per_kib_us,
+                    t.intra_process.fixed_us, t.intra_process.per_kib_us],
+        "receive": [] if t.receive is None else [t.receive.fixed_us, t.receive.per_kib_us],
+        "serialize": [v for c in [*t.serialize.values(), *t.deserialize.values()] for v in (c.fixed_us, c.per_kib_us)],
+    }[group]
+    return any(v > 0 for v in costs)
+
+
+def scaled_overheads(platform: Platform, group: str, factor: float) -> Platform:
+    """``platform`` with the overheads of ``group`` (one of :data:`OVERHEAD_GROUPS`) times ``factor``."""
+    t, e = platform.transport, platform.executor
+    if group == "executor":
+        return platform.model_copy(update={"executor": e.model_copy(
+            update={k: getattr(e, k) * factor for k in _EXECUTOR_FIELDS})})
+    if group == "latency":
+        t = t.model_copy(update={"inter_process": _lin(t.inter_process, factor),
+                                 "intra_process": _lin(t.intra_process, factor)})
+    elif group == "receive":
+        if t.receive is None:
+            return platform
+        t = t.model_copy(update={"receive": _lin(t.receive, factor)})
+    elif group == "serialize":
+        t = t.model_copy(update={"serialize": {k: _lin(c, factor) for k, c in t.serialize.items()},
+                                 "deserialize": {k: _lin(c, factor) for k, c in t.deserialize.items()}})
+    else:
+        raise ValueError(f"unknown overhead group {group!r} (one of {', '.join(OVERHEAD_GROUPS)})")
+    return platform.model_copy(update={"transport": t})
+
+
 def catalog_names(catalog_dir: Path = CATALOG_DIR) -> list[str]:
     return sorted(p.stem for p in catalog_dir.glob("*.yaml"))
 

@@ -15,50 +15,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from rtsim.platform import LinearCost, Platform
+from rtsim.platform import OVERHEAD_GROUPS as GROUPS
+from rtsim.platform import has_overheads as _has
+from rtsim.platform import scaled_overheads as scaled_platform
 from rtsim.scenario.model import Scenario
 
-#: the overhead groups, each scaled as a whole
-GROUPS = ("executor", "latency", "receive", "serialize")
-EXECUTOR_FIELDS = ("wakeup_us", "rclcpp_wait_us", "rclcpp_dispatch_us", "rclpy_wait_us", "rclpy_dispatch_us")
-
-
-def _lin(c: LinearCost, f: float) -> LinearCost:
-    return c.model_copy(update={"fixed_us": c.fixed_us * f, "per_kib_us": c.per_kib_us * f})
-
-
-def _has(platform: Platform, group: str) -> bool:
-    """Whether ``group`` costs anything on ``platform`` (scaling nothing is no variant)."""
-    t, e = platform.transport, platform.executor
-    costs = {
-        "executor": [getattr(e, k) for k in EXECUTOR_FIELDS],
-        "latency": [t.inter_process.fixed_us, t.inter_process.per_kib_us,
-                    t.intra_process.fixed_us, t.intra_process.per_kib_us],
-        "receive": [] if t.receive is None else [t.receive.fixed_us, t.receive.per_kib_us],
-        "serialize": [v for c in [*t.serialize.values(), *t.deserialize.values()] for v in (c.fixed_us, c.per_kib_us)],
-    }[group]
-    return any(v > 0 for v in costs)
-
-
-def scaled_platform(platform: Platform, group: str, factor: float) -> Platform:
-    """``platform`` with the overheads of ``group`` (one of :data:`GROUPS`) times ``factor``."""
-    t, e = platform.transport, platform.executor
-    if group == "executor":
-        return platform.model_copy(update={"executor": e.model_copy(
-            update={k: getattr(e, k) * factor for k in EXECUTOR_FIELDS})})
-    if group == "latency":
-        t = t.model_copy(update={"inter_process": _lin(t.inter_process, factor),
-                                 "intra_process": _lin(t.intra_process, factor)})
-    elif group == "receive":
-        if t.receive is None:
-            return platform
-        t = t.model_copy(update={"receive": _lin(t.receive, factor)})
-    elif group == "serialize":
-        t = t.model_copy(update={"serialize": {k: _lin(c, factor) for k, c in t.serialize.items()},
-                                 "deserialize": {k: _lin(c, factor) for k, c in t.deserialize.items()}})
-    else:
-        raise ValueError(f"unknown overhead group {group!r} (one of {', '.join(GROUPS)})")
-    return platform.model_copy(update={"transport": t})
+__all__ = ["GROUPS", "overhead_sensitivity", "scaled_platform"]
 
 
 def _chains(summary: dict) -> dict:

@@ -6,6 +6,7 @@ Errors name the file, the field (with list items shown by their name) and the re
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,7 @@ import yaml
 from pydantic import ValidationError
 
 from rtsim.errors import ScenarioError
-from rtsim.platform import Platform, load_platform, platform_from_dict
+from rtsim.platform import OVERHEAD_GROUPS, Platform, load_platform, platform_from_dict, scaled_overheads
 from rtsim.scenario.model import ProfileTime, Scenario
 
 # Process fields that ``--set``/``--grid`` may name without a process: they apply to every process.
@@ -127,30 +128,26 @@ def scenario_from_dict(data: dict, *, file: str | Path | None = None, base_dir: 
 
 
 def _overhead_factors(raw: Any, file) -> dict[str, float]:
-    """``overheads: {GROUP: FACTOR}``: the platform's overhead groups (rtsim.engine.sensitivity.GROUPS)
+    """``overheads: {GROUP: FACTOR}``: the platform's overhead groups (rtsim.platform.OVERHEAD_GROUPS)
     scaled for this scenario, each factor a number above 0."""
-    from rtsim.engine.sensitivity import GROUPS
-
     if not isinstance(raw, dict):
-        raise ScenarioError(f"must be a mapping of overhead groups ({', '.join(GROUPS)}) to factors",
+        raise ScenarioError(f"must be a mapping of overhead groups ({', '.join(OVERHEAD_GROUPS)}) to factors",
                             file=file, field="overheads")
     out = {}
     for group, factor in raw.items():
-        if group not in GROUPS:
-            raise ScenarioError(f"unknown overhead group (one of {', '.join(GROUPS)})", file=file,
+        if group not in OVERHEAD_GROUPS:
+            raise ScenarioError(f"unknown overhead group (one of {', '.join(OVERHEAD_GROUPS)})", file=file,
                                 field=f"overheads.{group}")
-        if isinstance(factor, bool) or not isinstance(factor, int | float) or not factor > 0:
+        if isinstance(factor, bool) or not isinstance(factor, int | float) or not 0 < factor < math.inf:
             raise ScenarioError(f"must be a number above 0, got {factor!r}", file=file, field=f"overheads.{group}")
         out[group] = float(factor)
     return out
 
 
 def _scaled_overheads(platform: Platform | dict, factors: dict[str, float]) -> Platform:
-    from rtsim.engine.sensitivity import scaled_platform
-
     plat = platform if isinstance(platform, Platform) else Platform.model_validate(platform)
     for group, factor in factors.items():
-        plat = scaled_platform(plat, group, factor)
+        plat = scaled_overheads(plat, group, factor)
     return plat
 
 

@@ -141,8 +141,8 @@ def test_the_overheads_field_scales_the_platform_groups():
 def test_overheads_set_on_the_command_line_move_the_latency(tmp_path):
     import yaml
 
-    from rtsim.scenario import load_scenario
     from rtsim.engine import simulate
+    from rtsim.scenario import load_scenario
 
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(_raw()))
@@ -155,6 +155,7 @@ def test_overheads_set_on_the_command_line_move_the_latency(tmp_path):
     ({"serialise": 2}, "overheads.serialise", "unknown overhead group"),
     ({"receive": 0}, "overheads.receive", "must be a number above 0"),
     ({"executor": "fast"}, "overheads.executor", "must be a number above 0"),
+    ({"latency": float("inf")}, "overheads.latency", "must be a number above 0"),
     (2, "overheads", "must be a mapping"),
 ])
 def test_bad_overheads_name_the_field(value, field, reason):
