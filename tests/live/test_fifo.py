@@ -60,9 +60,12 @@ def test_a_fifo_detector_keeps_its_time_beside_a_hog_and_an_other_one_does_not(t
     # under SCHED_OTHER the hog's slices come between: the same work takes longer, often much longer
     assert other.median() > fifo.median() + 1.0
     assert (other > 6.5).mean() > 0.25
-    # the hog pays for it: its ticks stretch by the detector's work when the detector is FIFO
+    # the hog pays for it: a tick that a detector frame falls into stretches by the frame's 5 ms.
+    # With ticks every 20 ms and frames every 25 ms, 2 or 3 of every 4 frames fall into a tick
+    # (whatever the phase), so 40-60 % of the ticks stretch (0.41-0.42 in five runs); the median
+    # sits on the edge between the two kinds and is no test
     hog = _exec_ms(tmp_path / "fifo", "mapper/tick")
-    assert hog.median() > 11.5
+    assert (hog > 14).mean() > 0.3
     # the camera runs above the FIFO detector (as the simulator's ideal source): the hog does not
     # delay its publishes, so few frames take 1.5 ms more than the detector's work (1-3 % measured,
     # 0-5.5 % in 12 runs on a slow hour of the shared host and 8.2 % once; with the camera as
