@@ -117,7 +117,12 @@ def scenario_from_dict(data: dict, *, file: str | Path | None = None, base_dir: 
     if "overheads" in data:
         factors = _overhead_factors(data.pop("overheads"), file)
         data["platform"] = _scaled_overheads(data["platform"], factors)
-        data["meta"] = {**(data.get("meta") or {}), "overheads": factors}
+        meta = dict(data.get("meta") or {})
+        earlier = meta.get("overheads") if isinstance(meta.get("overheads"), dict) else {}
+        # a scenario written out after an earlier scaling: its platform is scaled already, so the
+        # record is the product
+        meta["overheads"] = {**earlier, **{g: earlier.get(g, 1.0) * f for g, f in factors.items()}}
+        data["meta"] = meta
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:

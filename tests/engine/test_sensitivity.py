@@ -136,6 +136,10 @@ def test_the_overheads_field_scales_the_platform_groups():
     # a scenario written back out and read again is not scaled twice
     again = scenario_from_dict(sc.model_dump(mode="json"))
     assert again.platform.executor.wakeup_us == pytest.approx(600)
+    # scaled again on purpose: the platform and the record both compound
+    twice = scenario_from_dict({**sc.model_dump(mode="json"), "overheads": {"executor": 2}})
+    assert twice.platform.executor.wakeup_us == pytest.approx(1200)
+    assert twice.meta["overheads"] == {"executor": 6.0, "latency": 0.5}
 
 
 def test_overheads_set_on_the_command_line_move_the_latency(tmp_path):
