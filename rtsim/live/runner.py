@@ -429,6 +429,7 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
     bg_before = measure_background(cores) if probe_background else None
     pids, warnings, policies = {}, [], {}
     src_rows: list[tuple] = []
+    src_policies: dict[str, dict] = {}  # each source thread's effective policy, for meta.json
     host0 = _host_cpu(cores)
     try:
         for p in children:
@@ -452,7 +453,7 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
         src_prio = _source_priority(scenario)
         src_threads = [threading.Thread(target=_source_loop, daemon=True, name=f"source:{s.name}",
                                         args=(sim, s, t0, outbox, routes_of[SOURCE], src_stop, src_rows, frames,
-                                              src_prio))
+                                              src_prio, src_policies))
                        for s in scenario.sources]
         for th in src_threads:
             th.start()
@@ -506,7 +507,8 @@ def run_live(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | No
                           "executor": {"kind": p.spec.executor.kind,
                                        "threads": _thread_count(p.spec, len(cores))}}
             for i, p in enumerate(sim.processes)},
-        "sources": {s.name: {"topic": s.topic, "rate_hz": s.rate_hz, "bytes": s.bytes} for s in scenario.sources},
+        "sources": {s.name: {"topic": s.topic, "rate_hz": s.rate_hz, "bytes": s.bytes, **src_policies.get(s.name, {})}
+                    for s in scenario.sources},
         "chains": {c.name: {"from": c.from_, "to": c.to} for c in scenario.chains},
         "start_ns": t0,
         "stop_ns": stop_at if t0 else None,
@@ -612,9 +614,11 @@ def _thread_count(spec, ncores: int) -> int:
 
 
 def _source_loop(sim: Simulation, src, t0: int, outbox: Outbox, routes: dict, stop: threading.Event,
-                 rows: list, frames: list[bytes] | None = None, priority: int = 0) -> None:
+                 rows: list, frames: list[bytes] | None = None, priority: int = 0,
+                 policies: dict | None = None) -> None:
     """A source on its own timer: absolute schedule, the simulator's jitter stream; ``priority`` > 0:
-    as SCHED_FIFO at that priority."""
+    as SCHED_FIFO at that priority. ``policies``: gets the thread's effective policy and priority
+    under the source's name."""
     from rtsim.engine.runtime import stream_rng
 
     if priority:
@@ -622,6 +626,8 @@ def _source_loop(sim: Simulation, src, t0: int, outbox: Outbox, routes: dict, st
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except PermissionError:
             pass  # the processes' own warning says FIFO was not permitted
+    if policies is not None:
+        policies[src.name] = _policy_now()
     period = 1e9 / src.rate_hz
     jitter = src.jitter_ms * 1e6
     rng = stream_rng(sim.seed, "source", src.name)

@@ -48,30 +48,33 @@ def test_a_fifo_detector_keeps_its_time_beside_a_hog_and_an_other_one_does_not(t
     assert meta["processes"]["detector"]["policy"] == "fifo"
     assert meta["processes"]["detector"]["priority"] == 50
     assert meta["processes"]["hog"]["policy"] == "other"
+    # the camera runs above the FIFO detector (as the simulator's ideal source): left SCHED_OTHER, the
+    # hog held its thread between its publish stamp and its write in 15 % of the frames
+    assert (meta["sources"]["camera"]["policy"], meta["sources"]["camera"]["priority"]) == ("fifo", 51)
+    assert json.loads((tmp_path / "other" / "meta.json").read_text())["sources"]["camera"]["policy"] == "other"
     assert not meta["warnings"]
     fifo = _exec_ms(tmp_path / "fifo", "detector/on_image")
     other = _exec_ms(tmp_path / "other", "detector/on_image")
     assert len(fifo) >= 60 and len(other) >= 60  # 40 Hz for 1.8 s after the warm-up
-    # 5 ms of work: under FIFO an instance takes about that, the hog (11 ms every 20 ms) waits; a
-    # shared virtual machine still stretches a few (its host runs other guests), so the bounds are
-    # on the median and on how many take far longer
+    # 5 ms of work: under FIFO an instance takes about that, the hog (11 ms every 20 ms) waits. A
+    # shared virtual machine still stretches some: its host takes the virtual CPU away from time to
+    # time (0-12 % of the instances over 6.5 ms in quiet hours, 26-37 % while /proc/stat counted
+    # steal), and that stretches both runs alike, so the bounds are on the median and on the late
+    # share against the SCHED_OTHER run's (64-93 % there)
     assert fifo.median() < 5.4
-    assert (fifo > 6.5).mean() < 0.1
     # under SCHED_OTHER the hog's slices come between: the same work takes longer, often much longer
     assert other.median() > fifo.median() + 1.0
     assert (other > 6.5).mean() > 0.25
+    assert (fifo > 6.5).mean() < 0.5 * (other > 6.5).mean()
     # the hog pays for it: a tick that a detector frame falls into stretches by the frame's 5 ms.
     # With ticks every 20 ms and frames every 25 ms, 2 or 3 of every 4 frames fall into a tick
     # (whatever the phase), so 40-60 % of the ticks stretch (0.41-0.42 in five runs); the median
     # sits on the edge between the two kinds and is no test
     hog = _exec_ms(tmp_path / "fifo", "mapper/tick")
     assert (hog > 14).mean() > 0.3
-    # the camera runs above the FIFO detector (as the simulator's ideal source): the hog does not
-    # delay its publishes, so few frames take 1.5 ms more than the detector's work (1-3 % measured,
-    # 0-5.5 % in 12 runs on a slow hour of the shared host and 8.2 % once; with the camera as
-    # SCHED_OTHER the hog held its thread in 15 % of the frames)
+    # end to end, a frame takes about the detector's work: the camera's publish is not held up
     e2e = live_result(tmp_path / "fifo").measured_chains()["latency_ns"] / 1e6
-    assert len(e2e) >= 60 and (e2e > 6.5).mean() < 0.11
+    assert len(e2e) >= 60 and e2e.median() < fifo.median() + 0.5
 
 
 def test_the_simulator_ranks_fifo_above_the_hog_as_well():
