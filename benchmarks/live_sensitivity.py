@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.live_resimulate import live_numbers  # noqa: E402
-from benchmarks.live_validation import TARGETS, point_sensitivity, rel  # noqa: E402
+from benchmarks.live_validation import SENSITIVE_POINTS, band_errors, point_sensitivity  # noqa: E402
 from rtsim.atomic_io import write_json_atomic  # noqa: E402
 
 POINTS = ("below", "near")
@@ -67,28 +67,24 @@ def main() -> None:
     print("| configuration | point | live mean ms | mean error (range) | live p95 ms | p95 error (range) | "
           "range width, points (mean, p95) | highest p95 from |")
     print("|---|---|---|---|---|---|---|---|")
-    sensitive, reachable, structural = [], [], []
+    sensitive, found = [], {"edge": [], "lacking": []}
     for row in rows:
         name = f"{row['detector']} {row['graph']} {row['cores']}c"
         for label in POINTS:
             b = row["points"][label]
-            lv, c, r = b["live"], b["central"], b["range"]
-            err = {k: rel(c[k], lv[k]) for k in ("mean_ms", "p95_ms")}
-            lo = {k: rel(r[k][0], lv[k]) for k in ("mean_ms", "p95_ms")}
-            hi = {k: rel(r[k][1], lv[k]) for k in ("mean_ms", "p95_ms")}
-            width = {k: 100 * (hi[k] - lo[k]) for k in ("mean_ms", "p95_ms")}
+            be = band_errors(b, b["live"])
+            lv, err, lo, hi, width = b["live"], be["central"], be["low"], be["high"], be["width"]
             b["errors"] = {"central": err, "low": lo, "high": hi}
             print(f"| {name} | {label} | {lv['mean_ms']:.2f} | {_pct(err['mean_ms'])} ({_pct(lo['mean_ms'])} .. "
                   f"{_pct(hi['mean_ms'])}) | {lv['p95_ms']:.2f} | {_pct(err['p95_ms'])} ({_pct(lo['p95_ms'])} .. "
                   f"{_pct(hi['p95_ms'])}) | {width['mean_ms']:.1f}, {width['p95_ms']:.1f} | {b['highest_p95']} |")
             if label != "below":
                 continue
-            if max(width.values()) > 5:
+            if max(width.values()) > SENSITIVE_POINTS:
                 sensitive.append(name)
-            for k, tol in TARGETS.items():
-                if abs(err[k]) > tol:  # a miss as calibrated: does some variant meet the target?
-                    ok = any(abs(rel(v[k], lv[k])) <= tol for v in b["variants"].values())
-                    (reachable if ok else structural).append(f"{name} {k[:-3]}")
+            for k, kind in be["misses"].items():
+                found[kind].append(f"{name} {k[:-3]}")
+    reachable, structural = found["edge"], found["lacking"]
     print(f"\nBelow the onset, predictions that move by more than 5 points over the variants: "
           f"{', '.join(sensitive) or 'none'}. Misses as calibrated that some variant meets: "
           f"{', '.join(reachable) or 'none'}; that none meets: {', '.join(structural) or 'none'}.")

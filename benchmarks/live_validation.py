@@ -176,6 +176,21 @@ def point_sensitivity(entry: dict, label: str, platform: dict, factor: float = 2
 
 
 TARGETS = {"mean_ms": 0.10, "p95_ms": 0.15}  # below the onset
+SENSITIVE_POINTS = 5.0  # a prediction whose error moves by more than this over the variants
+
+
+def band_errors(band: dict, live: dict) -> dict:
+    """A :func:`point_sensitivity` band against the live ``{mean_ms, p95_ms}``: the errors as
+    calibrated (``central``) and at the range's ends (``low``, ``high``), the range's ``width`` in
+    points, and per metric missed as calibrated (beyond :data:`TARGETS`) whether some variant meets
+    the target (``"edge"``) or none does (``"lacking"``)."""
+    err = {k: rel(band["central"][k], live[k]) for k in TARGETS}
+    lo = {k: rel(band["range"][k][0], live[k]) for k in TARGETS}
+    hi = {k: rel(band["range"][k][1], live[k]) for k in TARGETS}
+    misses = {k: ("edge" if any(abs(rel(v[k], live[k])) <= tol for v in band["variants"].values()) else "lacking")
+              for k, tol in TARGETS.items() if abs(err[k]) > tol}
+    return {"central": err, "low": lo, "high": hi, "width": {k: 100 * (hi[k] - lo[k]) for k in TARGETS},
+            "misses": misses}
 
 
 def sensitivity_lines(study: dict, factor: float = 2.0) -> list[str]:
@@ -183,23 +198,20 @@ def sensitivity_lines(study: dict, factor: float = 2.0) -> list[str]:
     group x1/factor and x factor on the study's own platform), and which misses some variant meets."""
     if not study.get("platform"):
         return []
-    rows, sensitive, edge, lacking = [], [], [], []
+    rows, found = [], {"edge": [], "lacking": []}
     for e in study["results"]:
         b = point_sensitivity(e, "below", study["platform"], factor)
         lv = {k: float(np.mean([v[k] for v in e["points"]["below"]["live"]])) for k in TARGETS}
-        err = {k: rel(b["central"][k], lv[k]) for k in TARGETS}
-        lo = {k: rel(b["range"][k][0], lv[k]) for k in TARGETS}
-        hi = {k: rel(b["range"][k][1], lv[k]) for k in TARGETS}
+        be = band_errors(b, lv)
+        err, lo, hi = be["central"], be["low"], be["high"]
         name = f"{e['detector']} {e['graph']} {e['cores']}c"
-        if max(100 * (hi[k] - lo[k]) for k in TARGETS) > 5:
-            sensitive.append(name)
+        if max(be["width"].values()) > SENSITIVE_POINTS:
             rows.append(f"| {e['detector']} | {e['graph']} | {e['cores']} | {_pct(err['mean_ms'])} | "
                         f"{_pct(lo['mean_ms'])} .. {_pct(hi['mean_ms'])} | {_pct(err['p95_ms'])} | "
                         f"{_pct(lo['p95_ms'])} .. {_pct(hi['p95_ms'])} | {b['highest_p95']} |")
-        for k, tol in TARGETS.items():
-            if abs(err[k]) > tol:
-                ok = any(abs(rel(v[k], lv[k])) <= tol for v in b["variants"].values())
-                (edge if ok else lacking).append(f"{name} {k[:-3]}")
+        for k, kind in be["misses"].items():
+            found[kind].append(f"{name} {k[:-3]}")
+    edge, lacking = found["edge"], found["lacking"]
     out = ["## How far the overheads move the below-onset predictions", "",
            f"Each group of the study's platform overheads (executor, latency, receive, serialize) x{1 / factor:.3g} "
            f"and x{factor:.3g}, one at a time (`rtsim simulate --overhead-sensitivity`; "

@@ -38,7 +38,8 @@ def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto, s
     result = run(sc, seed=seed, duration_s=duration, base_dir=scenario.resolve().parent,
                  record_slices=perfetto is not None)
     wall = time.perf_counter() - t0
-    summary = clean_json(result.summary())
+    raw = result.summary()
+    summary = clean_json(raw)
     click.echo(f"simulated {summary['duration_s']:g} s of '{sc.name}' in {wall:.2f} s wall "
                f"({len(result.callbacks)} callback executions)", err=True)
     if sensitivity is not None:
@@ -46,7 +47,7 @@ def simulate(scenario, duration, seed, overrides, out, fmt, as_json, perfetto, s
 
         summary["sensitivity"] = clean_json(overhead_sensitivity(
             sc, sensitivity, seed=seed, duration_s=duration, base_dir=scenario.resolve().parent,
-            central=result.summary(), progress=lambda m: click.echo(m, err=True)))
+            central=raw, progress=lambda m: click.echo(m, err=True)))
     if out is not None:
         files = write_simulation_report(result, out, fmt)
         click.echo(f"wrote {len(files)} files to {out}/ (summary.md, summary.json, tables, plots)", err=True)

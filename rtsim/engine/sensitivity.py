@@ -15,12 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from rtsim.platform import OVERHEAD_GROUPS as GROUPS
-from rtsim.platform import has_overheads as _has
-from rtsim.platform import scaled_overheads as scaled_platform
+from rtsim.platform import OVERHEAD_GROUPS, has_overheads, scaled_overheads
 from rtsim.scenario.model import Scenario
-
-__all__ = ["GROUPS", "overhead_sensitivity", "scaled_platform"]
 
 
 def _chains(summary: dict) -> dict:
@@ -40,10 +36,8 @@ def overhead_sensitivity(scenario: Scenario, factor: float = 2.0, *, seed: int |
 
     if not factor > 1:
         raise ValueError(f"the factor must be above 1 (got {factor:g})")
-    runs = []
-    for group in GROUPS:
-        if _has(scenario.platform, group):
-            runs += [(f"{group} x{1 / factor:.3g}", group, 1 / factor), (f"{group} x{factor:.3g}", group, factor)]
+    groups = [g for g in OVERHEAD_GROUPS if has_overheads(scenario.platform, g)]
+    runs = [(f"{g} x{f:.3g}", g, f) for g in groups for f in (1 / factor, factor)]
 
     def run(sc):
         return simulate(sc, seed=seed, duration_s=duration_s, base_dir=base_dir).summary()
@@ -52,9 +46,9 @@ def overhead_sensitivity(scenario: Scenario, factor: float = 2.0, *, seed: int |
     for i, (name, group, f) in enumerate(runs):
         if progress:
             progress(f"overhead sensitivity: {name} ({i + 1}/{len(runs)})")
-        sc = scenario.model_copy(update={"platform": scaled_platform(scenario.platform, group, f)})
+        sc = scenario.model_copy(update={"platform": scaled_overheads(scenario.platform, group, f)})
         variants[name] = run(sc)
-    out = {"factor": factor, "groups": [g for g in GROUPS if _has(scenario.platform, g)],
+    out = {"factor": factor, "groups": groups,
            "variants": {n: {"chains": _chains(s), "output_hz": s["output_hz"]} for n, s in variants.items()},
            "chains": {}, "output_hz": [min(s["output_hz"] for s in variants.values()),
                                        max(s["output_hz"] for s in variants.values())]}

@@ -149,14 +149,13 @@ def _overhead_factors(raw: Any, file) -> dict[str, float]:
     return out
 
 
-def _scaled_overheads(platform: Platform | dict, factors: dict[str, float]) -> Platform:
-    plat = platform if isinstance(platform, Platform) else Platform.model_validate(platform)
+def _scaled_overheads(plat: Platform, factors: dict[str, float]) -> Platform:
     for group, factor in factors.items():
         plat = scaled_overheads(plat, group, factor)
     return plat
 
 
-def _resolve_platform(raw: Any, file) -> Platform | dict:
+def _resolve_platform(raw: Any, file) -> Platform:
     if raw is None:
         raise ScenarioError("Field required", file=file, field="platform")
     if isinstance(raw, Platform):

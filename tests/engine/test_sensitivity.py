@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from rtsim.engine.sensitivity import GROUPS, overhead_sensitivity, scaled_platform
-from rtsim.platform import load_platform
+from rtsim.engine.sensitivity import overhead_sensitivity
+from rtsim.platform import OVERHEAD_GROUPS, load_platform, scaled_overheads
 from rtsim.scenario.model import Scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,8 +36,8 @@ def _two_processes(transport: dict | None = None, executor: dict | None = None) 
 
 def test_each_group_scales_only_its_own_costs():
     plat = load_platform(ROOT / "profiles" / "platforms" / "x86-dev-live.yaml")
-    for group in GROUPS:
-        p = scaled_platform(plat, group, 3.0)
+    for group in OVERHEAD_GROUPS:
+        p = scaled_overheads(plat, group, 3.0)
         same = {"executor": p.executor == plat.executor,
                 "latency": (p.transport.inter_process, p.transport.intra_process)
                 == (plat.transport.inter_process, plat.transport.intra_process),
@@ -45,8 +45,8 @@ def test_each_group_scales_only_its_own_costs():
                 "serialize": p.transport.serialize == plat.transport.serialize}
         assert [g for g, s in same.items() if not s] == [group]
         assert p.scheduler == plat.scheduler and p.cores == plat.cores
-    assert scaled_platform(plat, "executor", 3.0).executor.wakeup_us == pytest.approx(3 * plat.executor.wakeup_us)
-    assert scaled_platform(plat, "receive", 0.5).transport.receive.per_kib_us == \
+    assert scaled_overheads(plat, "executor", 3.0).executor.wakeup_us == pytest.approx(3 * plat.executor.wakeup_us)
+    assert scaled_overheads(plat, "receive", 0.5).transport.receive.per_kib_us == \
         pytest.approx(0.5 * plat.transport.receive.per_kib_us)
 
 
