@@ -12,6 +12,8 @@ the 1.3x point. The work is synthetic CPU burning shaped like the detectors' sta
 
     python benchmarks/live_validation.py --report-from benchmarks/results/live-validation.json
                                                     # the page again from a stored study, no live runs
+    python benchmarks/live_validation.py --report-from benchmarks/results/live-validation.json --resimulate
+                                                    # and its simulations made again by the current model
 
 Writes docs/live-validation.md, docs/live-validation-*.png and benchmarks/results/live-validation.json.
 The page ends with how far each group of the platform's overheads, halved and doubled, moves the
@@ -283,6 +285,30 @@ def run_study(configs, cores_avail) -> dict:
     return {"results": results, "wall_s": time.monotonic() - t_start}
 
 
+def resimulate(study: dict, progress=print) -> dict:
+    """``study`` with every simulation made again by the current engine, on the study's own stored
+    platform (its calibration) and each live run's measured background; the live numbers and the
+    rates that ran stay as measured."""
+    plat = study["platform"]
+    out = json.loads(json.dumps(study))
+    for e in out["results"]:
+        det, graph, cores = e["detector"], e["graph"], e["cores"]
+        for p in e["points"].values():
+            sims = [sim_point(scenario(det, graph, cores, p["rate_hz"], v.get("background"), base=plat))
+                    for v in p["live"]]
+            p["sim_runs"], p["sim"] = sims, _mean_stats(sims)
+            p["sim_idle_host"] = sim_point(scenario(det, graph, cores, p["rate_hz"], base=plat))
+        above = e["points"]["above"]
+        e["sim_onset_hz"] = above["sim"]["output_hz"]
+        e["sim_onset_idle_host_hz"] = above["sim_idle_host"]["output_hz"]
+        e["sim_onset_others_hz"] = float(np.mean([
+            sim_point(scenario(det, graph, cores, above["rate_hz"], v.get("others_cpu") or None, base=plat))["output_hz"]
+            for v in above["live"]]))
+        progress(f"re-simulated {det} {graph} {cores}c")
+    out["resimulated"] = True
+    return out
+
+
 def _fmt(x, spec=".2f"):
     return "-" if x is None else format(x, spec)
 
@@ -332,7 +358,11 @@ def write_report(study: dict, out_md: Path, cmd: str, regenerated_from: str | No
              f"{DURATION_S:g} s ({WARMUP_S:g} s warm-up trimmed), {REPEATS} times; the simulation uses the same "
              "seed, hence the same sampled execution times."
              + (f" This page was written again from {regenerated_from} (`python benchmarks/live_validation.py "
-                f"--report-from {regenerated_from}`, no live runs)." if regenerated_from else ""), "",
+                f"--report-from {regenerated_from}" + (" --resimulate" if study.get("resimulated") else "")
+                + "`, no live runs)." if regenerated_from else "")
+             + (" Its simulations were made again by the current model, on the study's stored platform (its "
+                "calibration) and each live run's measured background; the live numbers are the study's."
+                if study.get("resimulated") else ""), "",
              "Errors are (simulated - live) / live, live = mean of the repeats; spread = (max - min) / mean of "
              "the live repeats, the floor any prediction is judged against. Targets below the onset: "
              "mean within 10%, p95 within 15%; onset within 10%.", "",
@@ -414,10 +444,17 @@ def main() -> None:
                          f"profiles/platforms/{PLATFORM}.yaml, so that the simulations use this hour's costs")
     ap.add_argument("--report-from", type=Path, default=None, metavar="JSON",
                     help="no live runs: write the report (--out) again from a stored study")
+    ap.add_argument("--resimulate", action="store_true",
+                    help="with --report-from: simulate the stored study's points again with the current model "
+                         "(its own stored platform), keeping its live numbers")
     args = ap.parse_args()
+    if args.resimulate and args.report_from is None:
+        ap.error("--resimulate needs --report-from JSON (a stored study)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.report_from is not None:
         study = json.loads(args.report_from.read_text())
+        if args.resimulate:
+            study = resimulate(study, progress=lambda m: print(m, flush=True))
         src = args.report_from.resolve()
         src = src.relative_to(ROOT) if src.is_relative_to(ROOT) else src
         write_report(study, args.out, "python benchmarks/live_validation.py"

@@ -61,6 +61,12 @@ class SimThread:
     waker: SimThread | None = None
     util: float = 0.0
     util_at: int = 0
+    #: per_core: the core chosen when it was woken (:meth:`PerCoreScheduler.wake`), taken when it
+    #: arrives to run after its wake-up latency
+    wake_core: int | None = None
+    #: a middleware receive thread: handing a message over ends its work (the model's delay after
+    #: that work is the rest of the transport latency), so as a waker it counts on its last core
+    hands_over: bool = False
 
     @property
     def rank(self) -> int:
@@ -128,6 +134,11 @@ class CpuScheduler:
         job = Job(thread, float(work_ns), done, seq=self._seq, label=label)
         self._arrive(job)
         return done
+
+    def wake(self, thread: SimThread, waker: SimThread | None = None) -> None:
+        """``waker`` (None: a timer) wakes ``thread``, which arrives to run after its wake-up latency.
+        One global queue: nothing is decided until it arrives."""
+        thread.waker = waker
 
     def spin(self, thread: SimThread, label: str = "spin") -> Job:
         """Occupy a core (busy-wait) until :meth:`cancel` is called."""
@@ -356,6 +367,12 @@ class PerCoreScheduler(CpuScheduler):
       previous one first; with none idle the thread queues on its previous core (or the allowed core
       with the shortest queue if it may not run there) and may preempt only that core's thread
       (``check_preempt_wakeup``), whose slice is then armed.
+    - The core is chosen when the thread is woken (``try_to_wake_up`` runs the placement in the
+      waker's context, while the waker runs), not when it starts to run after its wake-up latency:
+      an executor woken by another thread (:meth:`wake`) gets its core at that instant, with the
+      waker's core counted busy; it is queued there and arrives after the latency. A thread that
+      arrives without a wake (a receive thread woken as a send begins, a thread going on with more
+      work) is placed as it arrives.
     - A core picks only from its own queue: at slice expiry and when its thread blocks.
     - A core left with an empty queue pulls (``newidle_balance`` -> ``load_balance`` ->
       ``can_migrate_task``) the least recently run waiter of the longest other queue that may run
@@ -459,9 +476,32 @@ class PerCoreScheduler(CpuScheduler):
 
     # -- placement ------------------------------------------------------------------------------
 
+    def wake(self, thread: SimThread, waker: SimThread | None = None) -> None:
+        """Choose now the core ``thread`` (a CFS thread) will run on when it arrives: by the rules of
+        a wake-up, with the waker's core counted busy when the waker runs there at this instant (a
+        receive thread handing a message over does, :attr:`SimThread.hands_over`)."""
+        thread.waker = waker
+        if thread.rank > 0:
+            return
+        busy = -1
+        if waker is not None and (waker.hands_over or any(j is not None and j.thread is waker for j in self.running)):
+            busy = waker.last_core
+        idle = [c for c in thread.allowed if self.running[c] is None and self.reserved[c] is None and c != busy]
+        core, packed = self._wake_core(thread, waker, idle)
+        thread.wake_core = core if core is not None else (packed if packed is not None else self._home_core(thread))
+
+    def _wake_core(self, th: SimThread, waker: SimThread | None, idle: list[int]) -> tuple[int | None, int | None]:
+        """(the idle core a waking thread takes or None, the core it is packed onto or None)."""
+        packed = self._pack_core(th, waker) if self.wake_pack is not None else None
+        if packed is not None:
+            self.packed += 1
+            return (packed if packed in idle else None), packed
+        return (self._idle_core_for(th, idle) if idle else None), None
+
     def _arrive(self, job: Job) -> None:
         th = job.thread
         waker, th.waker = th.waker, None
+        chosen, th.wake_core = th.wake_core, None
         kept = self._take_reserved(th)
         if kept is not None:
             if not self.eevdf:  # eevdf: it never slept, keeps its virtual runtime and deadline
@@ -469,12 +509,11 @@ class PerCoreScheduler(CpuScheduler):
             self._start(job, kept[0], slice_end=kept[1])
             return
         idle = [c for c in th.allowed if self.running[c] is None and self.reserved[c] is None]
-        packed = self._pack_core(th, waker) if self.wake_pack is not None else None
-        if packed is not None:
-            self.packed += 1
-            core = packed if packed in idle else None
+        if chosen is not None:  # chosen when it was woken: it waits there unless that core is free
+            core = chosen if chosen in idle else None
+            packed = None if core is not None else chosen
         else:
-            core = self._idle_core_for(th, idle) if idle else None
+            core, packed = self._wake_core(th, waker, idle)
         if core is not None:
             self._place(th, core)
             self._start(job, core)

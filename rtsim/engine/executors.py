@@ -61,6 +61,7 @@ class ExecutorBase:
         self.wakeup_ns = ms_to_ns(costs.wakeup_us / 1000)
         self._wake = None
         self._waker = None  # the thread whose delivery or release ends the current wait
+        self._sleeper = None  # the thread that waits
         self.order_key = self._order_key()
 
     def _order_key(self):
@@ -84,6 +85,7 @@ class ExecutorBase:
         """Generator: sleep until a delivery, a group release or the next timer of the wait set;
         ``thread`` (the one that sleeps) learns who woke it."""
         ev = self._wake = self.env.event()
+        self._sleeper = thread
         now = self.env.now
         nxt = None
         for t in self.timers:
@@ -95,9 +97,8 @@ class ExecutorBase:
             to = self.env.timeout(max(0, nxt - now))
             to.callbacks.append(lambda _e, w=ev: w.triggered or w.succeed())
         yield ev
-        self._wake = None
-        if thread is not None:
-            thread.waker, self._waker = self._waker, None
+        self._wake = self._sleeper = None
+        self._waker = None
         if self.wakeup_ns:
             yield self.env.timeout(self.wakeup_ns)
 
@@ -106,6 +107,8 @@ class ExecutorBase:
         ev = self._wake
         if ev is not None and not ev.triggered:
             self._waker = waker
+            if self._sleeper is not None:  # its core is chosen now, while the waker runs
+                self.sim.cpu.wake(self._sleeper, waker)
             ev.succeed()
 
     def on_delivery(self, handle: CallbackRt, waker=None) -> None:
@@ -239,9 +242,10 @@ class EventsExecutor(ExecutorBase):
         while True:
             while not self.queue:
                 ev = self._wake = self.env.event()
+                self._sleeper = self.thread
                 yield ev
-                self._wake = None
-                self.thread.waker, self._waker = self._waker, None
+                self._wake = self._sleeper = None
+                self._waker = None
                 if self.wakeup_ns:
                     yield self.env.timeout(self.wakeup_ns)
             handle, release = self.queue.popleft()

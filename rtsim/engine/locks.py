@@ -34,8 +34,9 @@ class FifoLock:
     def release(self) -> None:
         if self.waiters:
             owner, ev = self.waiters.popleft()
-            if hasattr(owner, "waker"):  # a simulated thread: the releaser wakes it
+            if hasattr(owner, "waker"):  # a simulated thread: the releaser wakes it, placed as it arrives
                 owner.waker = self.holder
+                owner.wake_core = None
             self.holder = owner
             ev.succeed()
         else:

@@ -463,6 +463,7 @@ class Simulation:
             if any(outside.get(t, set()) - ({proc.name} if proc.spec.intra_process else set()) for t in topics):
                 proc.inbox = simpy.Store(self.env)
                 proc.receiver = self.new_thread(proc, "receive")
+                proc.receiver.hands_over = True
                 self.env.process(self._receive_loop(proc))
 
     def _receive_loop(self, proc: ProcessRt):
