@@ -8,9 +8,14 @@ process's executor thread, its receive thread, the source thread), and prints:
 - per core, the share of the measured window each thread class ran and the share it idled, and how
   much of that idle time a preprocessing-like first process waited runnable on the other core;
 - how often a waking thread took a busy core at once (the preemption the scheduler model must make);
+- per subscribing process, how long its receive thread ran per wake-up, and before and after it woke
+  the executor (the hand-overs the receive thread's own core logged: a wake-up onto an idle core is
+  logged by that core), beside the platform's calibrated receive cost of the largest message it
+  takes (an isolated measurement, and of another hour: on this host such costs moved 2-3x between
+  hours, so compare with a calibration just before);
 - the same configuration simulated (callback wait and execution time per process, core use).
 
-    python benchmarks/live_sched_trace.py of chain-mt-pinned 2 130 [--out DIR] [--keep]
+    python benchmarks/live_sched_trace.py of chain-mt-pinned 2 130 [--out DIR] [--json FILE]
 
 Needs ``perf`` and the right to trace the scheduler (root, or perf_event_paranoid <= -1 with tracefs
 readable); says so and exits otherwise. Absolute numbers hold for this host and this hour only.
@@ -120,8 +125,12 @@ def analyse(out: Path) -> dict:
     idle_first_waits = collections.defaultdict(float)
     wakes = collections.Counter()
     pending: dict[int, tuple[int, int, int]] = {}  # woken onto a busy cpu: tid -> (t, cpu, curr)
+    burst: dict[int, int] = collections.defaultdict(int)  # tid -> ns run since it last woke
+    handed: dict[int, int] = {}  # receive thread -> ns it had run when it woke its executor
+    handover = collections.defaultdict(lambda: {"before_us": [], "after_us": []})
+    bursts = collections.defaultdict(list)  # process -> its receive thread's run (us) per wake-up
     last_t = None
-    for t, cpu, name, _pid, _tid, rest in events:
+    for t, cpu, name, _pid, tid, rest in events:
         if last_t is not None and lo <= t <= hi:
             for c, (cur, _s) in running.items():
                 if cur == 0 and any(label(w) == f"{first}:exec" and wc != c for w, wc in waiting.items()):
@@ -132,6 +141,14 @@ def analyse(out: Path) -> dict:
             prev, state, nxt = int(m.group(1)), m.group(2), int(m.group(3))
             if cpu in running and lo <= t <= hi:
                 busy[(cpu, label(running[cpu][0]))] += (t - max(running[cpu][1], lo)) / 1e6
+            if cpu in running and running[cpu][0] == prev:
+                burst[prev] += t - running[cpu][1]
+            if not state.startswith("R"):  # it sleeps: its burst ends
+                ran = burst.pop(prev, 0)
+                if lo <= t <= hi and label(prev).endswith(":receive"):
+                    bursts[label(prev).split(":")[0]].append(ran / 1e3)
+                if prev in handed:
+                    handover[label(prev).split(":")[0]]["after_us"].append((ran - handed.pop(prev)) / 1e3)
             running[cpu] = (nxt, t)
             waiting.pop(nxt, None)
             if state.startswith("R") and prev != 0:
@@ -146,6 +163,10 @@ def analyse(out: Path) -> dict:
             cur = running.get(c, (0, 0))[0]
             if cur not in (0, w) and label(cur) != "other":
                 pending[w] = (t, c, cur)
+            proc = label(w).removesuffix(":exec")
+            if lo <= t <= hi and label(tid) == f"{proc}:receive" and running.get(cpu, (None, 0))[0] == tid:
+                handed[tid] = burst[tid] + t - running[cpu][1]  # the receive thread hands a message over
+                handover[proc]["before_us"].append(handed[tid] / 1e3)
         elif name == "sched:sched_migrate_task":
             w = int(re.search(r"pid=(\d+)", rest).group(1))
             if w in waiting:
@@ -158,7 +179,14 @@ def analyse(out: Path) -> dict:
     return {"window_ms": span, "window_start_ns": lo, "first_process": first,
             "cores": {c: {lab: v / span for (cc, lab), v in busy.items() if cc == c} for c in cores},
             "idle_while_first_waits": {c: idle_first_waits[c] / span for c in cores},
-            "wakeups_onto_busy_core": {f"{k[0]} {k[1]}": n for k, n in sorted(wakes.items())}}
+            "wakeups_onto_busy_core": {f"{k[0]} {k[1]}": n for k, n in sorted(wakes.items())},
+            "receive_runs": {p: {"n": len(v), "run_us": _percentiles(v)} for p, v in sorted(bursts.items())},
+            "receive_handover": {p: {"n": len(v["before_us"]), **{k: _percentiles(x) for k, x in v.items() if x}}
+                                 for p, v in sorted(handover.items())}}
+
+
+def _percentiles(vals: list[float]) -> dict[str, float]:
+    return {q: float(x) for q, x in zip(("p10", "p50", "p90"), np.percentile(vals, [10, 50, 90]), strict=True)}
 
 
 def live_callbacks(trace_dir: Path, t0: int) -> dict:
@@ -185,6 +213,34 @@ def simulated(detector: str, graph: str, cores: int, rate_hz: float) -> dict:
             "output_hz": float(res.summary()["output_hz"])}
 
 
+def calibrated_receive(sc) -> dict[str, float]:
+    """Per subscribing process, the platform's receive CPU cost (us) of one message of the largest
+    topic it takes (``transport.receive``; absent without receive threads)."""
+    receive = sc.platform.transport.receive
+    if receive is None:
+        return {}
+    sizes = {s.topic: s.bytes or 0 for s in sc.sources}
+    for proc in sc.processes:
+        for node in proc.nodes:
+            for cb in node.callbacks:
+                for pub in cb.publish:
+                    sizes[pub.topic] = max(sizes.get(pub.topic, 0), pub.bytes or 0)
+    out = {}
+    for proc in sc.processes:
+        taken = [sizes.get(cb.subscribe, 0) for node in proc.nodes for cb in node.callbacks if cb.subscribe]
+        if taken:
+            out[proc.name] = receive.us(max(taken))
+    return out
+
+
+def _fmt_pct(v: dict) -> str:
+    return f"{v['p50']:.0f} us (p10-p90 {v['p10']:.0f}-{v['p90']:.0f})"
+
+
+def _fmt_us(x: float | None) -> str:
+    return "-" if x is None else f"{x:.0f} us"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("detector", choices=["bvae", "of"])
@@ -205,6 +261,7 @@ def main() -> None:
         found = analyse(out)
         found["live_callbacks"] = live_callbacks(out / "trace", found["window_start_ns"])
     found["simulated"] = simulated(args.detector, args.graph, args.cores, args.rate_hz)
+    found["calibrated_receive_us"] = calibrated_receive(scenario(args.detector, args.graph, args.cores, args.rate_hz))
     print(f"{args.detector} {args.graph} {args.cores} core(s) at {args.rate_hz:g} Hz, "
           f"window {found['window_ms']:.0f} ms")
     for c, shares in found["cores"].items():
@@ -214,6 +271,12 @@ def main() -> None:
     print(f"  simulated core use: {', '.join(f'{100 * u:.1f}%' for u in found['simulated']['core_use'])}")
     print("  wake-ups onto a busy core (live): " +
           ", ".join(f"{k} {n}" for k, n in found["wakeups_onto_busy_core"].items()))
+    for proc, runs in found["receive_runs"].items():
+        ho = found["receive_handover"].get(proc, {"n": 0})
+        parts = [f"{key.removesuffix('_us')} it {_fmt_pct(v)}" for key, v in ho.items() if key != "n"]
+        print(f"  {proc}: its receive thread ran {_fmt_pct(runs['run_us'])} per wake-up ({runs['n']}); "
+              f"calibrated receive cost {_fmt_us(found['calibrated_receive_us'].get(proc))}"
+              + (f"; of the {ho['n']} hand-overs its own core logged, {', '.join(parts)}" if ho["n"] else ""))
     for proc, lv in found["live_callbacks"].items():
         sm = found["simulated"]["callbacks"].get(proc, {})
         print(f"  {proc}: wait live {lv['wait_ms']:.2f} ms / sim {sm.get('wait_ms', float('nan')):.2f}, "

@@ -62,3 +62,14 @@ def test_core_shares_and_wakeups_onto_a_busy_core(tmp_path):
     # pre waited runnable on cpu0 from 1000.70001 to 1000.8 while cpu1 idled
     assert got["idle_while_first_waits"][1] == pytest.approx(0.1 / 1.5, rel=1e-3)
     assert got["idle_while_first_waits"][0] == 0.0
+
+
+def test_the_receive_threads_run_per_wake_up_and_around_its_hand_over(tmp_path):
+    _trace(tmp_path)
+    got = analyse(tmp_path)
+    # enc's receive thread ran 1000.70001-1000.75002 in one burst and woke its executor at 1000.75
+    assert got["receive_runs"] == {"enc": {"n": 1, "run_us": {q: pytest.approx(50010.0) for q in ("p10", "p50", "p90")}}}
+    ho = got["receive_handover"]["enc"]
+    assert ho["n"] == 1
+    assert ho["before_us"]["p50"] == pytest.approx(49990.0)
+    assert ho["after_us"]["p50"] == pytest.approx(20.0)
