@@ -95,7 +95,7 @@ class ExecutorBase:
                 nxt = t.next_call_ns
         if nxt is not None:
             to = self.env.timeout(max(0, nxt - now))
-            to.callbacks.append(lambda _e, w=ev: w.triggered or w.succeed())
+            to.callbacks.append(lambda _e, w=ev: w.triggered or self.notify())  # the timer wakes it
         yield ev
         self._wake = self._sleeper = None
         self._waker = None

@@ -90,3 +90,30 @@ def test_a_real_time_thread_is_placed_as_it_arrives():
     e = SimThread("E", "e", (0, 1), policy="fifo", priority=10, last_core=0)
     cpu.wake(e, None)
     assert e.wake_core is None
+
+
+def test_an_executor_is_placed_when_its_receive_thread_hands_a_message_over(monkeypatch):
+    # the wiring: every delivery through a receive thread wakes the executor via the scheduler's
+    # wake, with the receive thread as the waker, before the executor runs the callback
+    from rtsim.engine import cpu as cpu_mod
+    from tests.engine.helpers import run
+    from tests.engine.test_receive import _two_processes
+
+    calls = []
+    real = cpu_mod.PerCoreScheduler.wake
+
+    def recording(self, thread, waker=None):
+        calls.append((thread.name, waker.name if waker is not None else None, self.env.now))
+        real(self, thread, waker)
+    monkeypatch.setattr(cpu_mod.PerCoreScheduler, "wake", recording)
+    data = _two_processes(receive={"fixed_us": 150.0, "per_kib_us": 0.0})
+    data["platform"]["scheduler"]["runqueues"] = "per_core"
+    res = run(data)
+    woken = {(t, w) for t, w, _ in calls}
+    assert ("b/executor", "b/receive") in woken and ("a/executor", "a/receive") in woken
+    cb = res.measured_callbacks()
+    ends = cb[cb["key"] == "nb/end"]
+    # b's executor sleeps between frames (1 ms of work every 20 ms): each message it takes was
+    # delivered by a hand-over that woke it at that instant
+    wakes_b = {now for t, w, now in calls if (t, w) == ("b/executor", "b/receive")}
+    assert len(ends) > 100 and set(ends["ready_ns"]) <= wakes_b
