@@ -42,6 +42,16 @@ class LinearCost(_Strict):
         return self.fixed_us + self.per_kib_us * nbytes / 1024.0
 
 
+class ColdPoint(_Strict):
+    """How much dearer a message is when the thread that does its work last did that work
+    ``after_ms`` ago: factors on the warm costs (:class:`Transport`'s fields)."""
+
+    after_ms: float = Field(ge=0, description="time since the same thread last did the same work (ms)")
+    receive: float = Field(1.0, gt=0, description="factor on transport.receive (the receive thread's work)")
+    serialize: float = Field(1.0, gt=0, description="factor on transport.serialize (the publishing thread's send)")
+    latency: float = Field(1.0, gt=0, description="factor on transport.inter_process (publish to delivery)")
+
+
 class Transport(_Strict):
     """Message costs. Latencies delay delivery; (de)serialisation is CPU work on a thread."""
 
@@ -60,6 +70,33 @@ class Transport(_Strict):
     #: the receive thread holds the interpreter lock of an rclpy process (true for rtsim's own live
     #: runner, whose receiver is Python; false for a DDS implementation's native threads)
     receive_gil: bool = False
+    #: cold message paths: the fields above are the costs of a thread that did the same work a few
+    #: milliseconds before (what ``rtsim calibrate`` sends at); a thread that did it longer ago pays
+    #: more (on a shared virtual machine about 3x after 10 ms). Factors by that time, linear from 1 at
+    #: 0 ms through the points and the last's beyond them; empty: always warm (docs/platforms.md).
+    cold: list[ColdPoint] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _cold_sorted(self) -> Transport:
+        gaps = [p.after_ms for p in self.cold]
+        if gaps != sorted(set(gaps)):
+            raise ValueError("cold: after_ms must increase from point to point")
+        return self
+
+    def cold_factor(self, group: str, since_ns: float) -> float:
+        """The factor on ``group`` ("receive", "serialize" or "latency") for a thread that last did
+        that work ``since_ns`` ago (``math.inf``: never): linear from 1 at 0 ms through the points,
+        the last point's beyond it."""
+        if not self.cold:
+            return 1.0
+        ms, prev_ms, prev_f = since_ns / 1e6, 0.0, 1.0
+        for pt in self.cold:
+            f = getattr(pt, group)
+            if ms <= pt.after_ms:
+                span = pt.after_ms - prev_ms
+                return f if span <= 0 else prev_f + (f - prev_f) * (ms - prev_ms) / span
+            prev_ms, prev_f = pt.after_ms, f
+        return prev_f
 
     def serialize_us(self, runtime: str, payload: str, nbytes: int) -> float:
         return self._lookup(self.serialize, runtime, payload).us(nbytes)

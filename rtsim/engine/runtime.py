@@ -7,6 +7,7 @@ result tables. Nothing here is global: two simulations never share anything.
 
 from __future__ import annotations
 
+import math
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -190,6 +191,9 @@ class Simulation:
             for key in ch.to_keys:
                 self.chains_by_key.setdefault(key, []).append(ch)
         self._profile_platforms: dict[str, Platform] = {}
+        #: when each (thread or process, message path) last did its work: a path's costs grow with
+        #: the time since (``transport.cold``)
+        self._path_last: dict[tuple[object, str], int] = {}
         self.processes = self._build_processes()
         from rtsim.engine.executors import make_executor
 
@@ -394,6 +398,7 @@ class Simulation:
         self.records.publishes.append((topic, msg_id, publisher, now, nbytes))
         transport = self.platform.transport
         received: dict[int, list[CallbackRt]] = {}  # subscribing process -> its subscriptions
+        cold: dict[ProcessRt, float] = {}  # without receive threads: the latency's factor per process
         for sub in self.subs_by_topic.get(topic, ()):
             intra = proc is not None and sub.process is proc and proc.spec.intra_process
             if not intra and transport.receive is not None:
@@ -401,12 +406,17 @@ class Simulation:
                     received.setdefault(sub.process.index, []).append(sub)
                 continue
             cost = transport.intra_process if intra else transport.inter_process
-            latency = ms_to_ns(cost.us(nbytes) / 1000.0)
+            if not intra and sub.process not in cold:  # one factor per subscribing process and message
+                cold[sub.process] = self._cold(sub.process, "latency")
+            factor = 1.0 if intra else cold[sub.process]
+            latency = ms_to_ns(cost.us(nbytes) * factor / 1000.0)
             if latency <= 0:
                 self._deliver(sub, msg, not intra, thread)
             else:
                 ev = self.env.timeout(latency)
                 ev.callbacks.append(lambda _e, s=sub, m=msg, mw=not intra: self._deliver(s, m, mw, thread))
+        for sub_proc in cold:
+            self._path_done(sub_proc, "latency")
         if sending is not None:
             sending.succeed(msg)
         if received:
@@ -418,18 +428,33 @@ class Simulation:
         """Queue ``item`` (the message, or the event it will be handed over by) for the receive
         thread of every target process, with the receive cost of ``nbytes``; ``waker`` (the
         sending thread) wakes a receive thread that waits."""
-        work, rest = self._receive_cost(nbytes)
         for subs in targets.values():
             proc = subs[0].process
             if proc.inbox.get_queue:  # its receive thread sleeps: the send wakes it
                 proc.receiver.waker = waker
-            proc.inbox.put((item, subs, work, rest))
+            proc.inbox.put((item, subs, nbytes))
 
-    def _receive_cost(self, nbytes: int) -> tuple[int, int]:
-        """(receive CPU ns, the rest of the inter-process latency ns) of one message."""
+    def _receive_cost(self, proc: ProcessRt, nbytes: int) -> tuple[int, int]:
+        """(receive CPU ns, the rest of the inter-process latency ns) of one message that ``proc``'s
+        receive thread starts on now (cold if it last received long ago: ``transport.cold``)."""
         transport = self.platform.transport
-        work = ms_to_ns(transport.receive.us(nbytes) / 1000.0)
-        return work, max(0, ms_to_ns(transport.inter_process.us(nbytes) / 1000.0) - work)
+        work = ms_to_ns(transport.receive.us(nbytes) * self._cold(proc.receiver, "receive") / 1000.0)
+        latency = ms_to_ns(transport.inter_process.us(nbytes) * self._cold(proc.receiver, "latency") / 1000.0)
+        return work, max(0, latency - work)
+
+    def _cold(self, who: object, path: str) -> float:
+        """The ``transport.cold`` factor of ``path`` for ``who`` (a thread, or the subscribing
+        process for a latency without receive threads), which does that work now."""
+        transport = self.platform.transport
+        if not transport.cold:
+            return 1.0
+        last = self._path_last.get((who, path))
+        return transport.cold_factor(path, math.inf if last is None else self.env.now - last)
+
+    def _path_done(self, who: object, *paths: str) -> None:
+        if self.platform.transport.cold:
+            for path in paths:
+                self._path_last[(who, path)] = self.env.now
 
     def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt, thread: SimThread) -> simpy.Event | None:
         """With receive threads: a send to another process wakes its receive thread as the send
@@ -473,8 +498,10 @@ class Simulation:
         calibrated latency has passed."""
         gil = self.platform.transport.receive_gil and proc.rclpy
         while True:
-            msg, subs, work, rest = yield proc.inbox.get()
+            msg, subs, nbytes = yield proc.inbox.get()
+            work, rest = self._receive_cost(proc, nbytes)
             yield from self.cpu_work(proc.receiver, proc, work, gil, "receive")
+            self._path_done(proc.receiver, "receive", "latency")
             if isinstance(msg, simpy.Event):  # woken as the send began: the message once it is sent
                 msg = yield msg
             if rest <= 0:
@@ -579,10 +606,12 @@ class Simulation:
         for topic, nbytes, payload in cb.publishes:
             sending = None
             if self.needs_middleware(topic, proc):
-                ser = ms_to_ns(transport.serialize_us(proc.spec.runtime, payload, nbytes) / 1000.0)
+                ser = ms_to_ns(transport.serialize_us(proc.spec.runtime, payload, nbytes)
+                               * self._cold(thread, "serialize") / 1000.0)
                 if ser:
                     sending = self._begin_send(topic, nbytes, proc, thread)
                     yield from self.cpu_work(thread, proc, ser, proc.rclpy, cb.key)
+                    self._path_done(thread, "serialize")
             self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending, thread)
         end = env.now
         self.records.callbacks.append((proc.name, cb.node, cb.name, cb.key, thread.name, cb.trigger, ready_ns,

@@ -12,6 +12,9 @@ What is measured (each a median over repetitions, pinned to the given cores):
   ``transport.receive``: the subscribing process's receiver thread's CPU time per message, fitted the
   same way (the simulator runs it on a receive thread of the subscriber, so that under load a
   delivery waits for a core as the live one does);
+- ``transport.cold``: the same messages with 6, 12 and 25 ms between them against the 3 ms of the
+  figures above (:func:`measure_cold`): how much dearer a thread's receive, send and the latency are
+  when it last did them longer ago;
 - ``transport.intra_process``: the direct hand-over inside one process;
 - executor costs: a real live run of one single-threaded executor with four zero-work subscriptions
   on one topic; from its trace, the gap between two callbacks of one window is the dispatch cost and
@@ -51,6 +54,9 @@ import yaml
 
 TRANSPORT_KEYS = ("latency_us", "send_cpu_us", "receive_cpu_us")
 SIZES = [64, 1024, 16 * 1024, 256 * 1024, 1024 * 1024]
+WARM_GAP_MS = 3.0  # the pause between the messages of measure_transport
+COLD_GAPS_MS = (6.0, 12.0, 25.0)  # and the longer ones measure_cold compares with it
+COLD_SIZES = [64, 16 * 1024, 64 * 1024]
 
 
 def _fit(sizes: list[int], us: list[float]) -> dict:
@@ -111,12 +117,14 @@ def _ipc_child(conn_in, conn_back, cores, n):
     conn_back.send((got, np.diff(cpu).tolist()))
 
 
-def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60, rounds: int = 1) -> dict:
+def measure_transport(cores: list[int], sizes: list[int] = SIZES, n: int = 60, rounds: int = 1,
+                      gap_ms: float = WARM_GAP_MS) -> dict:
     """One-way latency (us), the sender's CPU time (us) and the receiver thread's CPU time (us) per
-    message size, through the live pipes: per size the median over ``rounds`` rounds of ``n``
-    messages each (a round's figure is its median), with every round's figures under ``rounds``
-    (on a shared virtual machine they differ by tens of percent minutes apart)."""
-    per_round = [_transport_round(cores, sizes, n) for _ in range(max(1, rounds))]
+    message size, through the live pipes, ``gap_ms`` between messages: per size the median over
+    ``rounds`` rounds of ``n`` messages each (a round's figure is its median), with every round's
+    figures under ``rounds`` (on a shared virtual machine they differ by tens of percent minutes
+    apart)."""
+    per_round = [_transport_round(cores, sizes, n, gap_ms) for _ in range(max(1, rounds))]
     out: dict = {"sizes": list(sizes)}
     for key in TRANSPORT_KEYS:
         out[key] = [float(np.median([r[key][i] for r in per_round])) for i in range(len(sizes))]
@@ -142,7 +150,7 @@ def transport_spread(tr: dict) -> dict[str, float] | None:
     return out
 
 
-def _transport_round(cores: list[int], sizes: list[int], n: int) -> dict:
+def _transport_round(cores: list[int], sizes: list[int], n: int, gap_ms: float = WARM_GAP_MS) -> dict:
     from rtsim.live.transport import LiveMessage, Outbox
 
     ctx = mp.get_context("fork")
@@ -159,7 +167,7 @@ def _transport_round(cores: list[int], sizes: list[int], n: int) -> dict:
             payload = os.urandom(size)
             cpu = []
             for k in range(n):
-                time.sleep(0.003)
+                time.sleep(gap_ms / 1000.0)
                 c0 = time.thread_time_ns()
                 outbox.send(0, LiveMessage(k, "/cal", time.monotonic_ns(), size, "cal", {}, payload))
                 cpu.append(time.thread_time_ns() - c0)
@@ -171,6 +179,33 @@ def _transport_round(cores: list[int], sizes: list[int], n: int) -> dict:
     finally:
         os.sched_setaffinity(0, old)
     return out
+
+
+def measure_cold(cores: list[int], n: int = 40, rounds: int = 2, sizes: list[int] = COLD_SIZES,
+                 gaps_ms: tuple[float, ...] = COLD_GAPS_MS) -> dict:
+    """How much dearer a message is when its threads last sent or received one longer ago: the
+    transport measured with :data:`WARM_GAP_MS` and with each of ``gaps_ms`` between messages, the
+    rounds interleaved (so that a slow minute of the host touches every gap alike). ``points``: per
+    gap the median over ``sizes`` of the ratio to the warm figure, for the receiver thread's CPU
+    time (``receive``), the sender's (``serialize``) and the one-way latency (``latency``); the first
+    point is the warm gap itself (factors 1). ``by_gap``: the figures behind them."""
+    gaps = (WARM_GAP_MS, *gaps_ms)
+    per_gap: dict[float, list[dict]] = {g: [] for g in gaps}
+    for _ in range(max(1, rounds)):
+        for g in gaps:
+            per_gap[g].append(_transport_round(cores, sizes, n, g))
+    med = {g: {key: [float(np.median([r[key][i] for r in rs])) for i in range(len(sizes))] for key in TRANSPORT_KEYS}
+           for g, rs in per_gap.items()}
+    names = {"receive": "receive_cpu_us", "serialize": "send_cpu_us", "latency": "latency_us"}
+    points = []
+    for g in gaps:
+        pt = {"after_ms": g}
+        for name, key in names.items():
+            ratios = [c / w for c, w in zip(med[g][key], med[WARM_GAP_MS][key], strict=True) if w > 0]
+            pt[name] = round(float(np.median(ratios)), 3) if ratios else 1.0
+        points.append(pt)
+    return {"sizes": list(sizes), "n": n, "rounds": max(1, rounds), "points": points,
+            "by_gap": {str(g): v for g, v in med.items()}}
 
 
 def measure_intra(n: int = 2000) -> float:
@@ -308,6 +343,9 @@ def _calibrate(cores, quick, nice, progress) -> dict:
     wakeup = measure_wakeup(cores, 60 if quick else 300)
     say("inter-process messages, 64 B to 1 MiB" + ("" if quick else ", three rounds"))
     tr = measure_transport(cores, n=15 if quick else 60, rounds=1 if quick else 3)
+    say("cold message paths: the same messages " + ", ".join(f"{g:g}" for g in COLD_GAPS_MS)
+        + f" ms apart against {WARM_GAP_MS:g}")
+    cold = measure_cold(cores, n=10 if quick else 40, rounds=1 if quick else 2)
     say("intra-process hand-over")
     intra = measure_intra(500 if quick else 5000)
     say("executor overhead (a live run)")
@@ -340,10 +378,10 @@ def _calibrate(cores, quick, nice, progress) -> dict:
         "background": measure_background(cores),
         "executor": {"wakeup_us": round(wakeup, 2), "wait_us": ex["wait_us"], "dispatch_us": ex["dispatch_us"]},
         "transport": {"inter_process": inter, "intra_process": {"fixed_us": round(intra, 3), "per_kib_us": 0.0},
-                      "serialize": ser, "receive": rx},
+                      "serialize": ser, "receive": rx, "cold": cold["points"]},
         "scheduler": {"quantum_ms": round(quantum, 3), "sleeper_credit_ms": _sleeper_credit_ms(),
                       "wakeup_preemption": preempt, "wake_pack": pack},
-        "raw": {"transport": tr, "executor": ex},
+        "raw": {"transport": tr, "executor": ex, "cold": cold},
     }
 
 
@@ -394,6 +432,10 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
     if tr.get("receive") is not None:  # calibrations before the receive thread was measured lack it
         t["receive"] = dict(tr["receive"])
         t["receive_gil"] = True  # the live runner's receiver is Python
+    if tr.get("cold"):
+        t["cold"] = [dict(p) for p in tr["cold"]]
+    else:  # a calibration without it (older): whatever was merged before goes
+        t.pop("cold", None)
     sched = out.setdefault("scheduler", {})
     sched["quantum_ms"] = calib["scheduler"]["quantum_ms"]
     if calib["scheduler"].get("sleeper_credit_ms") is not None:
@@ -434,6 +476,16 @@ def merge_calibration(platform: dict, calib: dict, source: str = "profiles/measu
         prov["transport.receive_gil"] = {"kind": "derived", "source": (
             "the live runner's receiver thread is Python code holding the interpreter lock "
             "(rtsim/live/transport.py, receive_loop)")}
+    if tr.get("cold"):
+        cold = calib.get("raw", {}).get("cold", {})
+        pts = "; ".join(f"{p['after_ms']:g} ms: receive x{p['receive']:.2f}, send x{p['serialize']:.2f}, "
+                        f"latency x{p['latency']:.2f}" for p in tr["cold"][1:])
+        prov["transport.cold"] = {"kind": "measured", "source": (
+            f"{source}: the live pipe transport with {tr['cold'][0]['after_ms']:g} ms between messages (the warm "
+            f"figures above) against longer pauses, median over {cold.get('sizes', '?')} B of the ratios, "
+            f"{cold.get('rounds', '?')} interleaved rounds of {cold.get('n', '?')} messages: {pts} ({when})")}
+    else:
+        prov.pop("transport.cold", None)
     if preempts:
         prov["scheduler.wakeup_granularity_ms"] = {"kind": "measured", "source": (
             f"{source}: a process sleeping {preempt['sleep_ms']} ms on a core where another spins ran "

@@ -189,3 +189,29 @@ def test_the_packing_measurement_runs_on_two_cores():
     assert p["wakeups"] == 30 and 0.0 <= p["on_writer_core"] <= 1.0
     # the writer spins 2 ms of every 4 ms or so (a 2 ms sleep between): its CPU share shows it
     assert 0.2 < p["writer_util"] < 0.75
+
+
+def test_calibration_merges_the_cold_message_paths_and_takes_them_out_again():
+    calib = _calib()
+    calib["transport"]["cold"] = [{"after_ms": 3.0, "receive": 1.0, "serialize": 1.0, "latency": 1.0},
+                                  {"after_ms": 25.0, "receive": 2.6, "serialize": 3.1, "latency": 2.4}]
+    calib["raw"] = {"cold": {"sizes": [64, 65536], "n": 40, "rounds": 2}}
+    merged = merge_calibration({"name": "host", "cores": 2}, calib)
+    plat = platform_from_dict(merged)
+    assert plat.transport.cold_factor("serialize", 30e6) == pytest.approx(3.1)
+    assert plat.provenance["transport.cold"].kind == "measured"
+    assert "25 ms: receive x2.60, send x3.10, latency x2.40" in plat.provenance["transport.cold"].source
+    # a calibration without cold paths (an older one) leaves none behind, nor their provenance
+    again = platform_from_dict(merge_calibration(merged, _calib()))
+    assert again.transport.cold == [] and "transport.cold" not in again.provenance
+
+
+def test_cold_paths_are_measured_against_the_warm_gap():
+    from rtsim.live.calibrate import WARM_GAP_MS, measure_cold
+
+    cold = measure_cold([0], n=6, rounds=1, sizes=[64], gaps_ms=(6.0,))
+    assert [p["after_ms"] for p in cold["points"]] == [WARM_GAP_MS, 6.0]
+    assert cold["points"][0] == {"after_ms": WARM_GAP_MS, "receive": 1.0, "serialize": 1.0, "latency": 1.0}
+    assert all(cold["points"][1][k] > 0 for k in ("receive", "serialize", "latency"))
+    assert cold["by_gap"]["6.0"]["latency_us"][0] > 0
+    platform_from_dict({"transport": {"cold": cold["points"]}})  # a valid platform field as measured
