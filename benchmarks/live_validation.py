@@ -9,6 +9,7 @@ the 1.3x point. The work is synthetic CPU burning shaped like the detectors' sta
 
     python benchmarks/live_validation.py            # the full study (~10-12 min)
     python benchmarks/live_validation.py --quick    # one configuration, a smoke test
+    python benchmarks/live_validation.py --calibrate --repeats 4   # calibrate first; 4 live runs per point (~14 min)
 
     python benchmarks/live_validation.py --report-from benchmarks/results/live-validation.json
                                                     # the page again from a stored study, no live runs
@@ -237,7 +238,7 @@ def rel(a, b):
     return None if a is None or b is None or b == 0 else (a - b) / b
 
 
-def run_study(configs, cores_avail) -> dict:
+def run_study(configs, cores_avail, repeats: int = REPEATS) -> dict:
     results = []
     t_start = time.monotonic()
     for detector, graph, ncores in configs:
@@ -255,7 +256,7 @@ def run_study(configs, cores_avail) -> dict:
                  "rate_basis_hz": cap, "points": {}}
         for label, frac in FRACTIONS.items():
             rate = round(frac * cap, 2)
-            lives = [live_point(scenario(detector, graph, ncores, rate), cores) for _ in range(REPEATS)]
+            lives = [live_point(scenario(detector, graph, ncores, rate), cores) for _ in range(repeats)]
             # the prediction for the conditions of each live run: its measured background load
             sims = [sim_point(scenario(detector, graph, ncores, rate, v["background"])) for v in lives]
             ideal = sim_point(scenario(detector, graph, ncores, rate))
@@ -282,7 +283,7 @@ def run_study(configs, cores_avail) -> dict:
         taken = [scenario(detector, graph, ncores, above["rate_hz"], v["others_cpu"] or None) for v in above["live"]]
         entry["sim_onset_others_hz"] = float(np.mean([sim_point(sc)["output_hz"] for sc in taken]))
         results.append(entry)
-    return {"results": results, "wall_s": time.monotonic() - t_start}
+    return {"results": results, "wall_s": time.monotonic() - t_start, "repeats": repeats}
 
 
 def resimulate(study: dict, progress=print) -> dict:
@@ -355,7 +356,7 @@ def write_report(study: dict, out_md: Path, cmd: str, regenerated_from: str | No
              + "). Live runs at nice "
              f"{NICE} (so that other users' CPU-bound programs barely reach them; the background probe, "
              "at the same niceness, measures what does and the simulation includes it). Each live point ran "
-             f"{DURATION_S:g} s ({WARMUP_S:g} s warm-up trimmed), {REPEATS} times; the simulation uses the same "
+             f"{DURATION_S:g} s ({WARMUP_S:g} s warm-up trimmed), {study.get('repeats', REPEATS)} times; the simulation uses the same "
              "seed, hence the same sampled execution times."
              + (f" This page was written again from {regenerated_from} (`python benchmarks/live_validation.py "
                 f"--report-from {regenerated_from}" + (" --resimulate" if study.get("resimulated") else "")
@@ -438,6 +439,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="one configuration (bvae mono-st, 1 core)")
     ap.add_argument("--only", default=None, help="detector:graph:cores, comma separated")
+    ap.add_argument("--repeats", type=int, default=REPEATS, metavar="N",
+                    help=f"live runs per point (default {REPEATS}); some points are bimodal from run to run "
+                         "(docs/live.md, 'Issue 7 note'), which two runs can miss")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "live-validation.md")
     ap.add_argument("--calibrate", action="store_true",
                     help="first run rtsim calibrate on the study's cores (at the study's niceness) and merge it into "
@@ -458,7 +462,9 @@ def main() -> None:
         src = args.report_from.resolve()
         src = src.relative_to(ROOT) if src.is_relative_to(ROOT) else src
         write_report(study, args.out, "python benchmarks/live_validation.py"
-                     + (" --calibrate" if study.get("calibrated_first") else ""), regenerated_from=str(src))
+                     + (" --calibrate" if study.get("calibrated_first") else "")
+                     + (f" --repeats {study['repeats']}" if study.get("repeats", REPEATS) != REPEATS else ""),
+                     regenerated_from=str(src))
         print(f"wrote {args.out} (and its plot) from {args.report_from}")
         return
     import socket
@@ -486,12 +492,15 @@ def main() -> None:
 
     platform_used = load_platform(PLATFORM).model_dump(mode="json")
     load0 = os.getloadavg()[0]
-    study = run_study(configs, cores_avail)
+    if args.repeats < 2:
+        ap.error("--repeats must be at least 2 (the live-vs-live spread needs two runs)")
+    study = run_study(configs, cores_avail, args.repeats)
     study.update({"host": socket.gethostname(), "cpu": _cpu_model(), "load_before": load0,
                   "load_after": os.getloadavg()[0], "configs": configs, "platform": platform_used,
                   "calibrated_first": calibration is not None})
     cmd = "python benchmarks/live_validation.py" + (" --calibrate" if args.calibrate else "") + \
-        (" --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "")
+        (" --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "") + \
+        (f" --repeats {args.repeats}" if args.repeats != REPEATS else "")
     results_dir = ROOT / "benchmarks" / "results"
     results_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(results_dir / (args.out.stem + ".json"), study, indent=1)

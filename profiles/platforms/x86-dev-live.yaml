@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T03:35:21+00:00)'
+      1] at 2026-12-15T09:28:41+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
-      one-way latency 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T03:35:21+00:00)'
+      one-way latency 64 B..1 MiB, linear fit; median of 3 rounds, which differed
+      by up to 58 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
-      time of a live pipe send, 64 B..1 MiB, linear fit (rtsim calibrate on vm cores
-      [0, 1] at 2026-12-15T03:35:21+00:00)'
+      time of a live pipe send, 64 B..1 MiB, linear fit; median of 3 rounds, which
+      differed by up to 70 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T03:35:21+00:00)'
+      at 2026-12-15T09:28:41+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -77,14 +77,14 @@ provenance:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
-      decode, hand-over), 64 B..1 MiB, linear fit (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T03:35:21+00:00)'
+      decode, hand-over), 64 B..1 MiB, linear fit; median of 3 rounds, which differed
+      by up to 57 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 69.6 us (median, p90 75.4) after its timer,
-      0.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
-      vm cores [0, 1] at 2026-12-15T03:35:21+00:00)'
+      ms on a core where another spins ran 89.4 us (median, p90 127.5) after its timer,
+      1.0 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
+      vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
@@ -120,37 +120,61 @@ provenance:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a reader woken by a writer
       alone on its busy CPU while another idles stayed on the writer''s CPU in this
-      share of wake-ups, by the kernel''s cfs_rq utilisation of the writer''s CPU:
-      0.34: 96 %, 0.51: 98 %, 0.66: 98 %, 0.69: 98 %, 0.70: 20 %, 0.76: 0 %, 1.01:
-      32 %; the kernel''s sched_vcpu_pack is 15 (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T03:35:21+00:00)'
+      share of wake-ups, by the writer''s CPU share: 0.33: 99 %, 0.49: 100 %, 0.65:
+      100 %, 0.67: 100 %, 0.70: 10 %, 0.75: 0 %, 0.98: 24 %; the kernel''s sched_vcpu_pack
+      is 15 (rtsim calibrate on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
+  transport.cold:
+    kind: measured
+    source: 'profiles/measurements/x86-dev-calibration.json: the live pipe transport
+      with 3 ms between messages (the warm figures above) against longer pauses, median
+      over [64, 16384, 65536] B of the ratios, 2 interleaved rounds of 40 messages:
+      6 ms: receive x2.12, send x2.41, latency x2.07; 12 ms: receive x3.40, send x4.30,
+      latency x3.40; 25 ms: receive x4.12, send x5.32, latency x4.31 (rtsim calibrate
+      on vm cores [0, 1] at 2026-12-15T09:28:41+00:00)'
 executor:
-  wakeup_us: 16.23
-  rclcpp_wait_us: 36.38
-  rclcpp_dispatch_us: 4.75
-  rclpy_wait_us: 36.38
-  rclpy_dispatch_us: 4.75
+  wakeup_us: 34.32
+  rclcpp_wait_us: 116.98
+  rclcpp_dispatch_us: 5.79
+  rclpy_wait_us: 116.98
+  rclpy_dispatch_us: 5.79
 transport:
   inter_process:
-    fixed_us: 39.659
-    per_kib_us: 0.4222
+    fixed_us: 104.236
+    per_kib_us: 0.82086
   intra_process:
-    fixed_us: 0.44
+    fixed_us: 0.451
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 20.164
-      per_kib_us: 0.14556
+      fixed_us: 55.851
+      per_kib_us: 0.19753
     rclpy:
-      fixed_us: 20.164
-      per_kib_us: 0.14556
+      fixed_us: 55.851
+      per_kib_us: 0.19753
   deserialize: {}
   receive:
-    fixed_us: 28.511
-    per_kib_us: 0.25668
+    fixed_us: 74.644
+    per_kib_us: 0.49607
   receive_gil: true
+  cold:
+  - after_ms: 3.0
+    receive: 1.0
+    serialize: 1.0
+    latency: 1.0
+  - after_ms: 6.0
+    receive: 2.124
+    serialize: 2.412
+    latency: 2.074
+  - after_ms: 12.0
+    receive: 3.403
+    serialize: 4.3
+    latency: 3.401
+  - after_ms: 25.0
+    receive: 4.121
+    serialize: 5.321
+    latency: 4.307
 scheduler:
-  quantum_ms: 3.979
+  quantum_ms: 3.808
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
@@ -160,4 +184,4 @@ scheduler:
   cache_nice_tries: 1
   idle_scan: sis_util
   newidle: proportional
-  wake_pack: 0.7
+  wake_pack: 0.68

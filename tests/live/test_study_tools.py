@@ -25,8 +25,10 @@ def test_a_stored_platform_rebuilds_the_same_configuration():
 
 
 def _study(live_factor: float) -> dict:
-    """One configuration whose live numbers are the simulation's times ``live_factor``."""
+    """One configuration whose live numbers are the simulation's times ``live_factor``, on the stored
+    platform with its message paths always warm (``transport.cold`` off: microsecond overheads)."""
     plat = _stored_platform()
+    plat["transport"]["cold"] = []
     sim = sim_point(scenario("bvae", "mono-st", 1, 40.0, base=plat))
     live = {"mean_ms": sim["mean_ms"] * live_factor, "p95_ms": sim["p95_ms"] * live_factor, "background": 0.0}
     return {"platform": plat, "results": [{"detector": "bvae", "graph": "mono-st", "cores": 1, "points": {
