@@ -7,7 +7,7 @@ floor any prediction can be judged against). The live onset is the live sustaine
 the 1.3x point. The work is synthetic CPU burning shaped like the detectors' stages at reduced sizes
 (x86 times: see STAGES_MS), with the GIL held or released as each stage does in the real detector.
 
-    python benchmarks/live_validation.py            # the full study (~10-12 min)
+    python benchmarks/live_validation.py            # the full study, two live runs per point (~7 min)
     python benchmarks/live_validation.py --quick    # one configuration, a smoke test
     python benchmarks/live_validation.py --calibrate --repeats 4   # calibrate first; 4 live runs per point (~14 min)
 
