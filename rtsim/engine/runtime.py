@@ -438,23 +438,28 @@ class Simulation:
         """(receive CPU ns, the rest of the inter-process latency ns) of one message that ``proc``'s
         receive thread starts on now (cold if it last received long ago: ``transport.cold``)."""
         transport = self.platform.transport
-        work = ms_to_ns(transport.receive.us(nbytes) * self._cold(proc.receiver, "receive") / 1000.0)
-        latency = ms_to_ns(transport.inter_process.us(nbytes) * self._cold(proc.receiver, "latency") / 1000.0)
+        rx = lat = 1.0
+        if transport.cold:  # both by the time since this receive thread's previous message
+            since = self._since(proc.receiver, "receive")
+            rx, lat = transport.cold_factor("receive", since), transport.cold_factor("latency", since)
+        work = ms_to_ns(transport.receive.us(nbytes) * rx / 1000.0)
+        latency = ms_to_ns(transport.inter_process.us(nbytes) * lat / 1000.0)
         return work, max(0, latency - work)
 
-    def _cold(self, who: object, path: str) -> float:
-        """The ``transport.cold`` factor of ``path`` for ``who`` (a thread, or the subscribing
-        process for a latency without receive threads), which does that work now."""
-        transport = self.platform.transport
-        if not transport.cold:
-            return 1.0
+    def _since(self, who: object, path: str) -> float:
+        """ns since ``who`` (a thread, or the subscribing process for a latency without receive
+        threads) last did ``path`` (:meth:`_path_done`); ``math.inf`` if never."""
         last = self._path_last.get((who, path))
-        return transport.cold_factor(path, math.inf if last is None else self.env.now - last)
+        return math.inf if last is None else self.env.now - last
 
-    def _path_done(self, who: object, *paths: str) -> None:
+    def _cold(self, who: object, path: str) -> float:
+        """The ``transport.cold`` factor of ``path`` for ``who``, which does that work now."""
+        transport = self.platform.transport
+        return transport.cold_factor(path, self._since(who, path)) if transport.cold else 1.0
+
+    def _path_done(self, who: object, path: str) -> None:
         if self.platform.transport.cold:
-            for path in paths:
-                self._path_last[(who, path)] = self.env.now
+            self._path_last[(who, path)] = self.env.now
 
     def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt, thread: SimThread) -> simpy.Event | None:
         """With receive threads: a send to another process wakes its receive thread as the send
@@ -501,7 +506,7 @@ class Simulation:
             msg, subs, nbytes = yield proc.inbox.get()
             work, rest = self._receive_cost(proc, nbytes)
             yield from self.cpu_work(proc.receiver, proc, work, gil, "receive")
-            self._path_done(proc.receiver, "receive", "latency")
+            self._path_done(proc.receiver, "receive")
             if isinstance(msg, simpy.Event):  # woken as the send began: the message once it is sent
                 msg = yield msg
             if rest <= 0:
