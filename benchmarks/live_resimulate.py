@@ -13,8 +13,9 @@ delivery a pure delay, the default wake-up granularity). A fourth, "calibrated",
 as ``rtsim calibrate`` writes it now: per-core runqueues, a receive thread per subscribing process
 (``transport.receive``) and the measured wake-up preemption (``wakeup_granularity_ms: 0``), with
 Linux's placement under load (``slices_at_ticks``, ``cache_nice_tries``, ``idle_scan: sis_util``,
-``newidle: proportional``) and this guest kernel's vCPU packing (``wake_pack``);
-"calibrated, earlier placement" is the same without those five.
+``newidle: proportional``), this guest kernel's vCPU packing (``wake_pack``) and the hand-over on the
+writer's core (``handover_next``, ``protect_writer_slice``; ``transport.local_handover`` stays);
+"calibrated, earlier placement" is the same without those seven.
 
 A second table is a diagnostic, not a model: the onset if a waking thread always preempted the
 running one unless it had run more (the scheduler's wake-up granularity set below zero, which no
@@ -49,7 +50,7 @@ from rtsim.engine import Simulation  # noqa: E402
 #: ``rtsim calibrate`` wrote it (per_core, a receive thread per process, the measured wake-up
 #: preemption).
 EARLIER_PLACEMENT = {"slices_at_ticks": False, "cache_nice_tries": None, "idle_scan": "always",
-                     "newidle": "always", "wake_pack": None}
+                     "newidle": "always", "wake_pack": None, "handover_next": False, "protect_writer_slice": False}
 EARLIER = {"wakeup_granularity_ms": 1.0, **EARLIER_PLACEMENT}
 NO_RECEIVE = {"receive": None}
 MODELS = {"global": ({"runqueues": "global", **EARLIER}, NO_RECEIVE),

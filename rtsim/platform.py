@@ -75,6 +75,12 @@ class Transport(_Strict):
     #: more (on a shared virtual machine about 3x after 10 ms). Factors by that time, linear from 1 at
     #: 0 ms through the points and the last's beyond them; empty: always warm (docs/platforms.md).
     cold: list[ColdPoint] = Field(default_factory=list)
+    #: receive threads: one that can run only on its writer's core (pinned there, or that core its
+    #: last and no other it may use idle) is woken when the send ends, since a writer serialises
+    #: before it writes and the reader cannot run beside it; it hands the message over without the
+    #: rest of ``inter_process`` (the wake-up of an idle core, which a busy one does not have) and goes
+    #: on for ``executor.wakeup_us`` after waking the executor (docs/platforms.md, "Local hand-over")
+    local_handover: bool = False
 
     @model_validator(mode="after")
     def _cold_sorted(self) -> Transport:
@@ -201,6 +207,16 @@ class Scheduler(_Strict):
                                       "another goes to the waker's core, busy or idle, when the waker is alone there "
                                       "and that core's utilisation plus its own (running-time averages, 32 ms "
                                       "half-life) is below this fraction; None = off (Linux as released)")
+    handover_next: bool = Field(
+        False, description="per_core, cfs: the executor a receive thread hands a message to on the receive thread's "
+                           "own core runs there when the receive thread stops, before the thread of another process "
+                           "that the receive thread preempted, and goes on with the receive thread's slice (measured "
+                           "with perf sched on Linux 6.18: docs/executors.md, 'Hand-over on the writer's core')")
+    protect_writer_slice: bool = Field(
+        False, description="per_core, cfs: a receive thread woken by the thread running on its core (a pipe or "
+                           "socket write) preempts the writer only once the writer has run base_slice_ms since it "
+                           "got the core or since the scheduler tick that renewed its slice (EEVDF: a fresh request "
+                           "runs to parity); else it waits until the writer stops")
     wakeup: Literal["cfs", "eevdf"] = Field(
         "cfs", description="SCHED_OTHER wake-up and slice rules: 'cfs' = a waking thread preempts one whose virtual "
                            "runtime is ahead by more than wakeup_granularity_ms, slices of quantum_ms; 'eevdf' = Linux "
@@ -221,7 +237,8 @@ class Scheduler(_Strict):
             raise ValueError("wakeup: eevdf is modelled with runqueues: per_core only")
         if self.runqueues != "per_core":
             for name, default in (("slices_at_ticks", False), ("idle_scan", "always"), ("newidle", "always"),
-                                  ("cache_nice_tries", None), ("wake_pack", None)):
+                                  ("cache_nice_tries", None), ("wake_pack", None), ("handover_next", False),
+                                  ("protect_writer_slice", False)):
                 if getattr(self, name) != default:
                     raise ValueError(f"{name} is modelled with runqueues: per_core only")
         return self

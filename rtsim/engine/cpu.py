@@ -67,6 +67,9 @@ class SimThread:
     #: a middleware receive thread: handing a message over ends its work (the model's delay after
     #: that work is the rest of the transport latency), so as a waker it counts on its last core
     hands_over: bool = False
+    #: per_core: when it last got a core after waiting or sleeping (going on at once is not a new
+    #: pick); ``protect_writer_slice`` counts its slice from here or from a tick that renewed it
+    picked_at: int = 0
 
     @property
     def rank(self) -> int:
@@ -87,6 +90,11 @@ class Job:
     label: str = ""
     #: per_core: the core whose queue holds it while it waits (RT_QUEUE: the real-time queue)
     queue: int = -1
+    #: per_core: the thread whose wake-up it arrived from (None: a timer, or it went on)
+    woken_by: SimThread | None = None
+    #: per_core ``handover_next``: it got the core from the receive thread that woke it, whose slice
+    #: it goes on with
+    continues: bool = False
 
 
 @dataclass
@@ -438,6 +446,12 @@ class PerCoreScheduler(CpuScheduler):
     util_at: list[int] = field(init=False)
     #: newly idle pulls: "always" or "proportional" (NI_RANDOM), seeded for determinism
     newidle: str = "always"
+    #: cfs: the executor a receive thread handed over to runs next on its core (``handover_next``); a
+    #: writer's slice protected from the receive thread it wakes on its core (``protect_writer_slice``)
+    handover_next: bool = False
+    protect_writer_slice: bool = False
+    #: per_core: the thread that last left each core (``handover_next``)
+    left: list = field(init=False)
     seed: int = 0
     newidle_stats: list[list[int]] = field(init=False)
     overloaded: bool = field(init=False, default=False)
@@ -452,6 +466,7 @@ class PerCoreScheduler(CpuScheduler):
     def __post_init__(self):
         super().__post_init__()
         self.rq = [[] for _ in range(self.ncores)]
+        self.left = [None] * self.ncores
         self.min_vruntime = [0] * self.ncores
         self.zero_v = [0] * self.ncores
         self.balance_failed = [0] * self.ncores
@@ -501,6 +516,7 @@ class PerCoreScheduler(CpuScheduler):
     def _arrive(self, job: Job) -> None:
         th = job.thread
         waker, th.waker = th.waker, None
+        job.woken_by = waker
         chosen, th.wake_core = th.wake_core, None
         kept = self._take_reserved(th)
         if kept is not None:
@@ -538,8 +554,16 @@ class PerCoreScheduler(CpuScheduler):
         core = packed if packed is not None else self._home_core(th)
         self._place(th, core)
         cur = self.running[core]  # None: reserved for a thread going on in this instant
+        if cur is not None and cur.thread.rank == 0 and self._handover_runs_next(job, cur, core):
+            self._stop(cur)
+            self._requeue(cur, core, front=True)
+            self._start(job, core)
+            self._want_balance()
+            return
         if cur is not None and cur.thread.rank == 0 and \
-                self._wakeup_preempts(self._vruntime_now(cur) - th.vruntime):
+                self._wakeup_preempts(self._vruntime_now(cur) - th.vruntime) and \
+                not (self.protect_writer_slice and th.hands_over and waker is cur.thread
+                     and not self._slice_used(cur.thread)):
             self._stop(cur)
             self._requeue(cur, core)
             self._start(job, core)
@@ -552,6 +576,35 @@ class PerCoreScheduler(CpuScheduler):
             self._arm_slice(cur, self._slice_end(cur))
         if packed is not None:
             self._want_balance()
+
+    def _handover_runs_next(self, job: Job, cur: Job, core: int) -> bool:
+        """``handover_next``: ``job``'s thread was woken by the receive thread that left ``core`` at
+        this instant (it arrives now, after the interpreter lock or its wake-up), and ``cur``, of
+        another process, got the core at this instant: the woken thread takes the core and goes on
+        with the receive thread's slice (what perf sched traces of this kernel show: the executor runs
+        before the writer the receive thread preempted)."""
+        if not self.handover_next or self.eevdf:
+            return False
+        th, prev, now = job.thread, self.left[core], self.env.now
+        if prev is None or not prev.hands_over or job.woken_by is not prev or prev.last_ran_ns != now:
+            return False
+        if cur.thread.process == th.process or cur.thread.picked_at != now:
+            return False
+        job.continues = True
+        th.picked_at = prev.picked_at
+        return True
+
+    def _slice_used(self, th: SimThread) -> bool:
+        """``protect_writer_slice``: whether the running ``th`` has used its request: run
+        ``base_slice_ns`` since it got the core, or since the last scheduler tick that renewed the
+        request (the first tick at least a slice after the previous renewal; EEVDF renews a deadline
+        when a tick finds it passed, and a thread within a fresh request wins the pick at a wake-up)."""
+        now, S, tick = self.env.now, self.base_slice_ns, self.tick_ns
+        first = -(-(th.picked_at + S) // tick) * tick  # the first renewal
+        if now < first:
+            return now >= th.picked_at + S
+        every = -(-S // tick) * tick
+        return now >= first + ((now - first) // every) * every + S
 
     def _home_core(self, th: SimThread) -> int:
         """Where a waking thread with no idle core queues: its previous core, else the allowed core
@@ -668,7 +721,11 @@ class PerCoreScheduler(CpuScheduler):
         if self.wake_pack is not None:
             self.threads[id(job.thread)] = job.thread
             self._thread_util(job.thread, update=True, running=False)  # its time off a core up to now
+        th = job.thread
+        fresh = not (th.last_core == core and th.last_ran_ns == self.env.now) and not job.continues
         now = self._begin(job, core)
+        if fresh:
+            th.picked_at = now
         if self.eevdf:
             if job.thread.rank == 0:
                 th = job.thread
@@ -702,6 +759,7 @@ class PerCoreScheduler(CpuScheduler):
         self._stop(job)
         job.remaining = 0
         job.done.succeed()
+        self.left[core] = job.thread
         if not self._has_waiter_for(core):
             if self.newidle == "proportional" and self.overloaded:  # a try that finds nothing counts
                 self.env.timeout(0).callbacks.append(lambda _e, c=core: self._idle_try(c))
@@ -749,6 +807,15 @@ class PerCoreScheduler(CpuScheduler):
             best = self._pick_eevdf(core, None, queue)
             queue.remove(best)
             return best
+        if self.handover_next:  # a receive thread just left: the executor it woke, if it waits here
+            prev = self.left[core]
+            if prev is not None and prev.hands_over and prev.last_ran_ns == self.env.now:
+                for job in queue:
+                    if job.woken_by is prev:
+                        queue.remove(job)
+                        job.continues = True
+                        job.thread.picked_at = prev.picked_at
+                        return job
         best = queue[0]
         for job in queue:
             if job.thread.vruntime < best.thread.vruntime:
@@ -1046,7 +1113,8 @@ def make_cpu_scheduler(env: simpy.Environment, ncores: int, scheduler, record_sl
             slices_at_ticks=getattr(scheduler, "slices_at_ticks", False),
             cache_nice_tries=getattr(scheduler, "cache_nice_tries", None),
             idle_scan=getattr(scheduler, "idle_scan", "always"), newidle=getattr(scheduler, "newidle", "always"),
-            wake_pack=getattr(scheduler, "wake_pack", None), seed=seed, **common)
+            wake_pack=getattr(scheduler, "wake_pack", None), handover_next=getattr(scheduler, "handover_next", False),
+            protect_writer_slice=getattr(scheduler, "protect_writer_slice", False), seed=seed, **common)
     return CpuScheduler(env, ncores, **common)
 
 

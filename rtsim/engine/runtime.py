@@ -383,10 +383,11 @@ class Simulation:
 
     def publish_message(self, topic: str, nbytes: int, payload: str, publisher: str, origins: dict,
                         proc: ProcessRt | None, sending: simpy.Event | None = None,
-                        thread: SimThread | None = None) -> Message:
+                        thread: SimThread | None = None, woken: frozenset[int] = frozenset()) -> Message:
         """Create a message and deliver it to every subscription (after the transport latency).
-        ``sending``: the receive threads were woken when the send began (:meth:`_begin_send`); they
-        get the message now. ``thread``: the publishing thread (None: a source's timer)."""
+        ``sending``: the event the receive threads of the processes in ``woken`` (indices) wait on,
+        woken when the send began (:meth:`_begin_send`); they get the message now, the others' receive
+        threads are handed it now. ``thread``: the publishing thread (None: a source's timer)."""
         now = self.env.now
         if topic in self.chain_topics:
             origins = dict(origins)
@@ -402,7 +403,7 @@ class Simulation:
         for sub in self.subs_by_topic.get(topic, ()):
             intra = proc is not None and sub.process is proc and proc.spec.intra_process
             if not intra and transport.receive is not None:
-                if sending is None:  # else _begin_send already queued it for the receive threads
+                if sub.process.index not in woken:  # else _begin_send queued it for the receive thread
                     received.setdefault(sub.process.index, []).append(sub)
                 continue
             cost = transport.intra_process if intra else transport.inter_process
@@ -420,19 +421,31 @@ class Simulation:
         if sending is not None:
             sending.succeed(msg)
         if received:
-            self._hand_to_receivers(msg, received, nbytes, thread)
+            self._hand_to_receivers(msg, received, nbytes, thread, sent=True)
         return msg
 
     def _hand_to_receivers(self, item, targets: dict[int, list[CallbackRt]], nbytes: int,
-                           waker: SimThread | None) -> None:
+                           waker: SimThread | None, sent: bool = False) -> None:
         """Queue ``item`` (the message, or the event it will be handed over by) for the receive
         thread of every target process, with the receive cost of ``nbytes``; ``waker`` (the
-        sending thread) wakes a receive thread that waits."""
+        sending thread) wakes a receive thread that waits. ``sent``: the send has ended; a receive
+        thread that must share the writer's core then hands over locally (``transport.local_handover``)."""
         for subs in targets.values():
             proc = subs[0].process
             if proc.inbox.get_queue:  # its receive thread sleeps: the send wakes it
                 proc.receiver.waker = waker
-            proc.inbox.put((item, subs, nbytes))
+            local = sent and self._shares_writer_core(proc.receiver, waker)
+            proc.inbox.put((item, subs, nbytes, local))
+
+    def _shares_writer_core(self, receiver: SimThread, writer: SimThread | None) -> bool:
+        """``transport.local_handover``: whether ``receiver`` can run only on the core ``writer``
+        runs on now: pinned there, or that core its last one and no other core it may use idle."""
+        if writer is None or not self.platform.transport.local_handover:
+            return False
+        cpu, core = self.cpu, writer.last_core
+        if core not in receiver.allowed or (receiver.allowed != (core,) and receiver.last_core != core):
+            return False
+        return not any(cpu.running[c] is None and cpu.reserved[c] is None for c in receiver.allowed if c != core)
 
     def _receive_cost(self, proc: ProcessRt, nbytes: int) -> tuple[int, int]:
         """(receive CPU ns, the rest of the inter-process latency ns) of one message that ``proc``'s
@@ -461,22 +474,26 @@ class Simulation:
         if self.platform.transport.cold:
             self._path_last[(who, path)] = self.env.now
 
-    def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt, thread: SimThread) -> simpy.Event | None:
+    def _begin_send(self, topic: str, nbytes: int, proc: ProcessRt,
+                    thread: SimThread) -> tuple[simpy.Event | None, frozenset[int]]:
         """With receive threads: a send to another process wakes its receive thread as the send
         begins (the reader of a socket or pipe is woken by the first bytes and copies while the
         writer writes), so the receive work competes with the sender's serialisation. Returns the
-        event the message is handed over by, None if no receive thread takes it."""
+        event the message is handed over by (None if no receive thread takes it now) and the indices
+        of the processes whose receive threads wait on it."""
         if self.platform.transport.receive is None:
-            return None
+            return None, frozenset()
         targets: dict[int, list[CallbackRt]] = {}
         for sub in self.subs_by_topic.get(topic, ()):
             if not (sub.process is proc and proc.spec.intra_process):
+                if self._shares_writer_core(sub.process.receiver, thread):
+                    continue  # it cannot run beside the writer: handed the message when it is sent
                 targets.setdefault(sub.process.index, []).append(sub)
         if not targets:
-            return None
+            return None, frozenset()
         sending = self.env.event()
         self._hand_to_receivers(sending, targets, nbytes, thread)
-        return sending
+        return sending, frozenset(targets)
 
     def _start_receivers(self) -> None:
         """A receive thread for every process that subscribes to a topic some other process or a
@@ -500,17 +517,24 @@ class Simulation:
         """One message at a time: the receive thread wakes when the message's send begins (a write to
         a socket or pipe wakes its reader at once), does the receive CPU work, and the message
         reaches the process's subscriptions of the topic once it is sent and the rest of the
-        calibrated latency has passed."""
+        calibrated latency has passed. One that must share its writer's core
+        (``transport.local_handover``) is handed the message when it is sent and hands it over
+        ``executor.wakeup_us`` before its work ends, with no rest of the latency."""
         gil = self.platform.transport.receive_gil and proc.rclpy
         while True:
-            msg, subs, nbytes = yield proc.inbox.get()
+            msg, subs, nbytes, local = yield proc.inbox.get()
             work, rest = self._receive_cost(proc, nbytes)
-            yield from self.cpu_work(proc.receiver, proc, work, gil, "receive")
+            tail = 0
+            if local:  # on the writer's busy core: no idle wake-up; it goes on after the hand-over
+                rest = 0
+                tail = min(work, ms_to_ns(self.platform.executor.wakeup_us / 1000.0))
+            yield from self.cpu_work(proc.receiver, proc, work - tail, gil, "receive")
             self._path_done(proc.receiver, "receive")
             if isinstance(msg, simpy.Event):  # woken as the send began: the message once it is sent
                 msg = yield msg
             if rest <= 0:
                 self._deliver_received(msg, subs)
+                yield from self.cpu_work(proc.receiver, proc, tail, gil, "receive")
             else:
                 ev = self.env.timeout(rest)
                 ev.callbacks.append(lambda _e, m=msg, ss=subs: self._deliver_received(m, ss))
@@ -609,15 +633,15 @@ class Simulation:
             yield from self.cpu_work(thread, proc, pre, pre_gil, cb.key)
         origins = msg.origins if msg is not None else {}
         for topic, nbytes, payload in cb.publishes:
-            sending = None
+            sending, woken = None, frozenset()
             if self.needs_middleware(topic, proc):
                 ser = ms_to_ns(transport.serialize_us(proc.spec.runtime, payload, nbytes)
                                * self._cold(thread, "serialize") / 1000.0)
                 if ser:
-                    sending = self._begin_send(topic, nbytes, proc, thread)
+                    sending, woken = self._begin_send(topic, nbytes, proc, thread)
                     yield from self.cpu_work(thread, proc, ser, proc.rclpy, cb.key)
                     self._path_done(thread, "serialize")
-            self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending, thread)
+            self.publish_message(topic, nbytes, payload, cb.key, origins, proc, sending, thread, woken)
         end = env.now
         self.records.callbacks.append((proc.name, cb.node, cb.name, cb.key, thread.name, cb.trigger, ready_ns,
                                        start, end, thread.cpu_ns - cpu0, msg.msg_id if msg is not None else -1))

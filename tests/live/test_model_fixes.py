@@ -97,6 +97,18 @@ def test_calibration_merges_the_receive_thread_and_measured_wakeup_preemption():
     assert plat.provenance["transport.receive_gil"].kind == "derived"
 
 
+def test_calibration_keeps_the_hand_over_rules_and_their_provenance():
+    src = {"kind": "measured", "source": "a perf sched trace"}
+    base = {"name": "host", "cores": 2, "transport": {"local_handover": True},
+            "scheduler": {"runqueues": "per_core", "handover_next": True, "protect_writer_slice": True},
+            "provenance": {"transport.local_handover": src, "scheduler.handover_next": src,
+                           "scheduler.protect_writer_slice": src}}
+    plat = platform_from_dict(merge_calibration(base, _calib()))
+    assert plat.transport.local_handover and plat.scheduler.handover_next and plat.scheduler.protect_writer_slice
+    for key in ("transport.local_handover", "scheduler.handover_next", "scheduler.protect_writer_slice"):
+        assert plat.provenance[key].source == "a perf sched trace"
+
+
 def test_transport_rounds_are_medians_and_their_spread_is_in_the_provenance():
     from rtsim.live.calibrate import transport_spread
 
