@@ -7,7 +7,7 @@ fields of docs/executors.md, "Hand-over on the writer's core", off (``transport.
 study, the below-onset mean and p95 and the onset verdicts (of 14) and the pinned OF Chain-MT's
 errors, as a Markdown table. No live runs: simulation only (about 4 minutes).
 
-    PYTHONPATH=. python benchmarks/writer_core_handover.py [--studies -study11,-study16,...]
+    PYTHONPATH=. python benchmarks/writer_core_handover.py [--studies=-study11,-study16,...]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from benchmarks.live_validation import resimulate, summarise  # noqa: E402
 
 RULES = {"off": ({"handover_next": False, "protect_writer_slice": False}, {"local_handover": False}),
          "on": ({"handover_next": True, "protect_writer_slice": True}, {"local_handover": True})}
-STUDIES = "-study11,-study16,-study17,-study18,-study19,"  # "" is benchmarks/results/live-validation.json
+STUDIES = "-study11,-study16,-study17,-study18,-study19,-study20,"  # "" is benchmarks/results/live-validation.json
 
 
 def verdicts(study: dict, rules: str) -> dict:

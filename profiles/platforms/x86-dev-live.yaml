@@ -15,44 +15,44 @@ provenance:
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median notify-to-running
-      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      of a threading.Condition waiter (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   executor.rclcpp_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: delivery to first callback minus wake-up and dispatch (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   executor.rclcpp_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live single-threaded
       executor: gap between callbacks of one window (rtsim calibrate on vm cores [0,
-      1] at 2026-12-15T11:17:35+00:00)'
+      1] at 2026-12-15T12:00:49+00:00)'
   executor.rclpy_wait_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_wait_us (the
-      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      live executors are Python for both) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   executor.rclpy_dispatch_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: as rclcpp_dispatch_us
-      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.inter_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       one-way latency 64 B..1 MiB, linear fit; median of 3 rounds, which differed
-      by up to 35 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      by up to 80 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.intra_process:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: live direct hand-over
-      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      (buffer push + notify) (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: publisher thread CPU
       time of a live pipe send, 64 B..1 MiB, linear fit; median of 3 rounds, which
-      differed by up to 46 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      differed by up to 102 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   scheduler.quantum_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: median run length of
       two spinning processes sharing one core (rtsim calibrate on vm cores [0, 1]
-      at 2026-12-15T11:17:35+00:00)'
+      at 2026-12-15T12:00:49+00:00)'
   scheduler.sleeper_credit_ms:
     kind: derived
     source: 'kernel 6.18.44-fc-v1782 schedules with EEVDF (Linux >= 6.6): no sleeper
@@ -78,13 +78,13 @@ provenance:
     source: 'profiles/measurements/x86-dev-calibration.json: live pipe transport,
       the subscribing process''s receiver thread CPU time per message (wait, read,
       decode, hand-over), 64 B..1 MiB, linear fit; median of 3 rounds, which differed
-      by up to 30 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      by up to 70 % at one size (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   scheduler.wakeup_granularity_ms:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a process sleeping 5.0
-      ms on a core where another spins ran 74.1 us (median, p90 84.1) after its timer,
+      ms on a core where another spins ran 75.5 us (median, p90 81.6) after its timer,
       0.5 % later than 1 ms: a waking thread preempts at once (rtsim calibrate on
-      vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.receive_gil:
     kind: derived
     source: the live runner's receiver thread is Python code holding the interpreter
@@ -120,17 +120,17 @@ provenance:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: a reader woken by a writer
       alone on its busy CPU while another idles stayed on the writer''s CPU in this
-      share of wake-ups, by the writer''s CPU share: 0.33: 96 %, 0.49: 98 %, 0.65:
-      100 %, 0.67: 100 %, 0.70: 2 %, 0.75: 1 %, 0.99: 26 %; the kernel''s sched_vcpu_pack
-      is 15 (rtsim calibrate on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      share of wake-ups, by the writer''s CPU share: 0.33: 100 %, 0.49: 99 %, 0.65:
+      100 %, 0.67: 99 %, 0.70: 10 %, 0.75: 0 %, 0.99: 22 %; the kernel''s sched_vcpu_pack
+      is 15 (rtsim calibrate on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.cold:
     kind: measured
     source: 'profiles/measurements/x86-dev-calibration.json: the live pipe transport
       with 3 ms between messages (the warm figures above) against longer pauses, median
       over [64, 16384, 65536] B of the ratios, 2 interleaved rounds of 40 messages:
-      6 ms: receive x1.27, send x1.36, latency x1.29; 12 ms: receive x1.48, send x1.65,
-      latency x1.50; 25 ms: receive x2.75, send x3.15, latency x2.92 (rtsim calibrate
-      on vm cores [0, 1] at 2026-12-15T11:17:35+00:00)'
+      6 ms: receive x1.27, send x1.54, latency x1.27; 12 ms: receive x1.36, send x1.62,
+      latency x1.50; 25 ms: receive x2.65, send x3.40, latency x2.91 (rtsim calibrate
+      on vm cores [0, 1] at 2026-12-15T12:00:49+00:00)'
   transport.local_handover:
     kind: measured
     source: 'perf sched traces of live OF Chain-MT pinned on 2 cores (benchmarks/live_sched_trace.py
@@ -154,29 +154,29 @@ provenance:
       (1.4 ms) since the tick that renewed the writer''s request, 65 % of a 4 ms tick
       (docs/executors.md, ''Hand-over on the writer''s core'')'
 executor:
-  wakeup_us: 17.44
-  rclcpp_wait_us: 71.87
-  rclcpp_dispatch_us: 4.56
-  rclpy_wait_us: 71.87
-  rclpy_dispatch_us: 4.56
+  wakeup_us: 14.58
+  rclcpp_wait_us: 21.32
+  rclcpp_dispatch_us: 3.19
+  rclpy_wait_us: 21.32
+  rclpy_dispatch_us: 3.19
 transport:
   inter_process:
-    fixed_us: 46.906
-    per_kib_us: 0.54649
+    fixed_us: 33.439
+    per_kib_us: 0.38619
   intra_process:
-    fixed_us: 0.447
+    fixed_us: 0.44
     per_kib_us: 0.0
   serialize:
     rclcpp:
-      fixed_us: 25.552
-      per_kib_us: 0.13949
+      fixed_us: 15.748
+      per_kib_us: 0.12716
     rclpy:
-      fixed_us: 25.552
-      per_kib_us: 0.13949
+      fixed_us: 15.748
+      per_kib_us: 0.12716
   deserialize: {}
   receive:
-    fixed_us: 36.175
-    per_kib_us: 0.2918
+    fixed_us: 23.128
+    per_kib_us: 0.22665
   receive_gil: true
   cold:
   - after_ms: 3.0
@@ -184,20 +184,20 @@ transport:
     serialize: 1.0
     latency: 1.0
   - after_ms: 6.0
-    receive: 1.273
-    serialize: 1.363
-    latency: 1.287
+    receive: 1.272
+    serialize: 1.543
+    latency: 1.271
   - after_ms: 12.0
-    receive: 1.479
-    serialize: 1.646
-    latency: 1.503
+    receive: 1.363
+    serialize: 1.616
+    latency: 1.496
   - after_ms: 25.0
-    receive: 2.749
-    serialize: 3.152
-    latency: 2.915
+    receive: 2.647
+    serialize: 3.404
+    latency: 2.912
   local_handover: true
 scheduler:
-  quantum_ms: 3.911
+  quantum_ms: 3.972
   sleeper_credit_ms: 0.0
   runqueues: per_core
   migration_cost_ms: 0.5
