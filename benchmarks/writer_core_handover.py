@@ -24,7 +24,7 @@ from benchmarks.live_validation import resimulate, summarise  # noqa: E402
 
 RULES = {"off": ({"handover_next": False, "protect_writer_slice": False}, {"local_handover": False}),
          "on": ({"handover_next": True, "protect_writer_slice": True}, {"local_handover": True})}
-STUDIES = "-study11,-study16,-study17,-study18,-study19,-study20,"  # "" is benchmarks/results/live-validation.json
+STUDIES = "-study11,-study16,-study17,-study18,-study19,-study20,,-study22"  # "" is benchmarks/results/live-validation.json
 
 
 def verdicts(study: dict, rules: str) -> dict:
