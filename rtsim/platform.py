@@ -79,7 +79,8 @@ class Transport(_Strict):
     #: last and no other it may use idle) is woken when the send ends, since a writer serialises
     #: before it writes and the reader cannot run beside it; it hands the message over without the
     #: rest of ``inter_process`` (the wake-up of an idle core, which a busy one does not have) and goes
-    #: on for ``executor.wakeup_us`` after waking the executor (docs/platforms.md, "Local hand-over")
+    #: on for ``executor.wakeup_us`` after waking the executor (docs/executors.md, "Hand-over on the
+    #: writer's core")
     local_handover: bool = False
 
     @model_validator(mode="after")

@@ -585,14 +585,24 @@ class PerCoreScheduler(CpuScheduler):
         before the writer the receive thread preempted)."""
         if not self.handover_next or self.eevdf:
             return False
-        th, prev, now = job.thread, self.left[core], self.env.now
-        if prev is None or not prev.hands_over or job.woken_by is not prev or prev.last_ran_ns != now:
+        prev = self._receiver_left(core)
+        if prev is None or job.woken_by is not prev:
             return False
-        if cur.thread.process == th.process or cur.thread.picked_at != now:
+        if cur.thread.process == job.thread.process or cur.thread.picked_at != self.env.now:
             return False
-        job.continues = True
-        th.picked_at = prev.picked_at
+        self._continue_slice(job, prev)
         return True
+
+    def _receiver_left(self, core: int) -> SimThread | None:
+        """``handover_next``: the receive thread that left ``core`` at this instant, else None."""
+        prev = self.left[core]
+        return prev if prev is not None and prev.hands_over and prev.last_ran_ns == self.env.now else None
+
+    @staticmethod
+    def _continue_slice(job: Job, prev: SimThread) -> None:
+        """``job`` gets the core as ``prev``'s hand-over: it goes on with ``prev``'s slice."""
+        job.continues = True
+        job.thread.picked_at = prev.picked_at
 
     def _slice_used(self, th: SimThread) -> bool:
         """``protect_writer_slice``: whether the running ``th`` has used its request: run
@@ -722,7 +732,10 @@ class PerCoreScheduler(CpuScheduler):
             self.threads[id(job.thread)] = job.thread
             self._thread_util(job.thread, update=True, running=False)  # its time off a core up to now
         th = job.thread
-        fresh = not (th.last_core == core and th.last_ran_ns == self.env.now) and not job.continues
+        # a fresh pick (not going on at once, nor a hand-over's continuation) starts a slice; only the
+        # hand-over rules read it
+        fresh = (self.handover_next or self.protect_writer_slice) and not job.continues \
+            and not (th.last_core == core and th.last_ran_ns == self.env.now)
         now = self._begin(job, core)
         if fresh:
             th.picked_at = now
@@ -807,15 +820,13 @@ class PerCoreScheduler(CpuScheduler):
             best = self._pick_eevdf(core, None, queue)
             queue.remove(best)
             return best
-        if self.handover_next:  # a receive thread just left: the executor it woke, if it waits here
-            prev = self.left[core]
-            if prev is not None and prev.hands_over and prev.last_ran_ns == self.env.now:
-                for job in queue:
-                    if job.woken_by is prev:
-                        queue.remove(job)
-                        job.continues = True
-                        job.thread.picked_at = prev.picked_at
-                        return job
+        prev = self._receiver_left(core) if self.handover_next else None
+        if prev is not None:  # a receive thread just left: the executor it woke, if it waits here
+            for job in queue:
+                if job.woken_by is prev:
+                    queue.remove(job)
+                    self._continue_slice(job, prev)
+                    return job
         best = queue[0]
         for job in queue:
             if job.thread.vruntime < best.thread.vruntime:
