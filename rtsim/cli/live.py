@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from rtsim.cli.options import DURATION, SEED
+from rtsim.errors import InputError
 from rtsim.scenario import load_scenario
 
 
@@ -26,8 +27,11 @@ from rtsim.scenario import load_scenario
 @click.option("--emulate", is_flag=True,
               help="Run rtsim's own emulation of the executors and transport (threads and pipes, no ROS 2) "
                    "instead of real ROS 2; the only way to run rclcpp processes here. Not a validation.")
+@click.option("--ros2-tracing", "ros2_tracing", is_flag=True,
+              help="Also record the run with ros2_tracing (LTTng, events ros2:*) into TRACE_OUT/ctf/; needs "
+                   "lttng-tools (docs/real-ros.md, \"ros2_tracing\").")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's summary (simulate's fields) on stdout.")
-def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, as_json):
+def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, ros2_tracing, as_json):
     """Run SCENARIO for real on ROS 2 (rclpy, Fast DDS): processes, nodes, executors, sources, work."""
     from tqdm import tqdm
 
@@ -39,6 +43,12 @@ def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, a
     sc = load_scenario(scenario, overrides)
     check_out_dir(trace_out, "--trace-out")
     core_list = parse_cores(cores)
+    if ros2_tracing and emulate:
+        raise InputError("--ros2-tracing records real ROS 2; the emulation has no ROS 2 to trace", field="--emulate")
+    if ros2_tracing:  # before rclpy is first imported (check_runnable imports it)
+        from rtsim.live.ros import tracing
+
+        tracing.load(tracing.prepare(sc.distro, say=lambda m: click.echo(f"rtsim: {m}", err=True)))
     if not emulate:
         from rtsim.live.ros.run import check_runnable, run_ros
 
@@ -57,7 +67,8 @@ def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, a
                            base_dir=scenario.resolve().parent, progress=progress, nice=nice)
         else:
             run = run_ros(sc, trace_out, cores=core_list, duration_s=duration, seed=seed,
-                          base_dir=scenario.resolve().parent, progress=progress, nice=nice, file=scenario)
+                          base_dir=scenario.resolve().parent, progress=progress, nice=nice, file=scenario,
+                          ros2_tracing=ros2_tracing)
     finally:
         bar.close()
     if run.interrupted:
@@ -65,9 +76,15 @@ def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, a
                    f"{trace_out}/ (trace.csv, meta.json, extra.csv)", err=True)
         sys.exit(130)
     how = "emulated (rtsim's executors, no ROS 2)" if emulate else f"on ROS 2 {run.meta['ros']['distro']}"
+    ctf = f"; the ros2_tracing trace to {trace_out}/ctf/" if ros2_tracing else ""
     click.echo(f"ran '{sc.name}' live {how} for {run.meta['elapsed_s']:.2f} s on cores "
                f"{','.join(map(str, core_list))} (load average {run.meta['load_average'][0]:.2f}); "
-               f"wrote the trace to {trace_out}/ (trace.csv, meta.json, extra.csv)", err=True)
+               f"wrote the trace to {trace_out}/ (trace.csv, meta.json, extra.csv){ctf}", err=True)
+    if ros2_tracing:
+        from rtsim.live.ros.tracecheck import summary_line
+
+        click.echo(f"ros2_tracing against the runner's own stamps: {summary_line(run.meta['ros2_tracing_agreement'])}",
+                   err=True)
     for warning in run.meta.get("warnings", []):
         click.echo(f"rtsim: warning: {warning}", err=True)
     if as_json:

@@ -258,8 +258,15 @@ def add_drops(trace_dir: Path) -> int:
 
 def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | None = None,
             duration_s: float | None = None, seed: int | None = None, base_dir: Path | None = None,
-            progress: Callable[[float], None] | None = None, nice: int = 0, file=None) -> LiveRun:
-    """Run ``scenario`` on real ROS 2 and write its trace to ``trace_dir``. SIGINT stops it cleanly."""
+            progress: Callable[[float], None] | None = None, nice: int = 0, file=None,
+            ros2_tracing: bool = False) -> LiveRun:
+    """Run ``scenario`` on real ROS 2 and write its trace to ``trace_dir``. SIGINT stops it cleanly.
+    ``ros2_tracing``: also record it with LTTng into ``trace_dir/ctf`` (rtsim.live.ros.tracing; its
+    libraries must be loaded before rclpy is first imported in the process)."""
+    if ros2_tracing:
+        from rtsim.live.ros import tracing
+
+        tracing.load(tracing.prepare(scenario.distro))
     distro = check_runnable(scenario, file)
     if nice:
         _check_nice(nice)
@@ -282,6 +289,10 @@ def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | Non
     interrupted = False
     pids, policies, warnings, undiscovered = {}, {}, [], []
     stop_at = 0
+    session = None
+    if ros2_tracing:
+        session = tracing.Session(trace_dir / "ctf")
+        session.__enter__()
     try:
         for p in children:
             p.start()
@@ -307,6 +318,8 @@ def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | Non
             stop_children(children, STOP_GRACE_S + 8)
         finally:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+            if session is not None:
+                session.__exit__(None, None, None)
     crashed = [p.name for p in children if p.exitcode not in (0, None) and p.exitcode != -signal.SIGTERM]
     t0 = t0_value.value
     from rtsim.live.ros.env import installed_version
@@ -318,10 +331,18 @@ def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | Non
                     nice=nice, warnings=warnings)
     meta["ros"] = {"distro": distro, "rclpy": installed_version(distro), "rmw": env["RMW_IMPLEMENTATION"],
                    "domain_id": domain, "discovery": env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}
+    if ros2_tracing:
+        meta["ros"]["ros2_tracing"] = {"ctf": "ctf", "events": tracing.EVENTS, "contexts": list(tracing.CONTEXTS),
+                                       "lttng_ust": " ".join(f"{k} {v}" for k, v in tracing.UST_PACKAGES.items())}
     merge_parts(trace_dir, meta)
     meta["drops"] = add_drops(trace_dir)
+    extra = {"drops": meta["drops"]}
+    if ros2_tracing:
+        from rtsim.live.ros.tracecheck import agreement
+
+        meta["ros2_tracing_agreement"] = extra["ros2_tracing_agreement"] = agreement(trace_dir)
     meta_file = trace_dir / "meta.json"
-    meta_file.write_text(json.dumps({**json.loads(meta_file.read_text()), "drops": meta["drops"]}, indent=1))
+    meta_file.write_text(json.dumps({**json.loads(meta_file.read_text()), **extra}, indent=1))
     errors = [e for f in sorted((trace_dir / "parts").glob("*.error")) for e in f.read_text().splitlines()]
     if errors:
         raise InputError(f"a callback failed, the run stopped (trace up to then in {trace_dir}): {errors[0]}",
