@@ -30,9 +30,15 @@ from rtsim.scenario import load_scenario
 @click.option("--ros2-tracing", "ros2_tracing", is_flag=True,
               help="Also record the run with ros2_tracing (LTTng, events ros2:*) into TRACE_OUT/ctf/; needs "
                    "lttng-tools (docs/real-ros.md, \"ros2_tracing\").")
+@click.option("--malloc", "malloc", type=click.Choice(["default", "steady"]), default="default", show_default=True,
+              help="glibc malloc's thresholds for the live processes: steady keeps per-frame buffers in the "
+                   "process (no page faults per frame; rtsim/allocator.py).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's summary (simulate's fields) on stdout.")
-def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, ros2_tracing, as_json):
+def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, ros2_tracing, malloc, as_json):
     """Run SCENARIO for real on ROS 2 (rclpy, Fast DDS): processes, nodes, executors, sources, work."""
+    from rtsim import allocator
+
+    allocator.ensure(malloc)  # steady: starts this command again with glibc's thresholds set
     from tqdm import tqdm
 
     from rtsim.live.results import live_result

@@ -38,6 +38,9 @@ def _command_line() -> str:
 @click.option("--rate-hz", "rate_hz", type=float, default=None,
               help="Start frames at this rate, as a deployment's camera delivers them (default: back to back).")
 @click.option("--threads", type=int, help="Threads for PyTorch, OpenCV and the model runtime.")
+@click.option("--malloc", "malloc", type=click.Choice(["default", "steady"]), default="default", show_default=True,
+              help="glibc malloc's thresholds: steady keeps per-frame buffers in the process (no page faults "
+                   "per frame; rtsim/allocator.py).")
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 @click.option("--input", "input_path", type=click.Path(), help="Video file or folder of images "
               "(default: generated frames).")
@@ -48,8 +51,8 @@ def _command_line() -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print the per-stage summary as JSON on stdout.")
 @click.pass_context
 def profile(ctx, detector, config, size, interpolation, color, depth, precision, model_dir, model_file,
-            input_shapes, input_dtype, frames, warmup, gil_probe_frames, rate_hz, threads, device, input_path, seed,
-            platform, output, as_json):
+            input_shapes, input_dtype, frames, warmup, gil_probe_frames, rate_hz, threads, malloc, device, input_path,
+            seed, platform, output, as_json):
     """Measure per-stage execution times and write a profile.
 
     \b
@@ -75,6 +78,9 @@ def profile(ctx, detector, config, size, interpolation, color, depth, precision,
     check_out_file(output, "--output")
     if frames < 1:
         raise InputError(f"must be >= 1, got {frames}", field="--frames")
+    from rtsim import allocator
+
+    malloc_info = allocator.ensure(malloc)  # steady: starts this command again with glibc's thresholds set
     thread_info = make.set_threads(threads)
     input_info = None
     if detector is not None:
@@ -107,6 +113,7 @@ def profile(ctx, detector, config, size, interpolation, color, depth, precision,
                                frames=frames, warmup=warmup, gil_probe_frames=gil_probe_frames,
                                threads=thread_info, command=_command_line(), input_info=input_info,
                                rate_hz=rate_hz)
+    meta["malloc"] = malloc_info
     path = make.write(output, meta, result)
     click.echo(f"rtsim: wrote {path} ({len(result.samples)} samples, {result.wall_s:.1f} s)", err=True)
     summary = summarise(load_profile(path), fit=as_json)

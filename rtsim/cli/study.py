@@ -51,6 +51,9 @@ def study(study_file, out, only, repeats, duration, cores, keep_traces, report_f
             out.mkdir(parents=True, exist_ok=True)
             write_json_atomic(out / "study.json", res, indent=1)
     else:
+        from rtsim import allocator
+
+        allocator.ensure(st.malloc)  # steady: starts the study again with glibc's thresholds set
         from rtsim.live.ros.run import check_runnable  # noqa: F401 - fails early without ROS 2
 
         updates = {}

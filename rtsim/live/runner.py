@@ -181,6 +181,12 @@ class ProcessWorker:
                 self.extra.append(("chain", end, ch.from_topic, o[0], cb.key, ch.name, o[1]))
 
 
+def _malloc() -> str:
+    from rtsim.allocator import current
+
+    return current()
+
+
 def live_stage_config(scenario: Scenario) -> dict:
     """``meta.live`` of a scenario: ``{detector, genes | config, precision, scene, frames}``."""
     cfg = dict(scenario.meta.get("live") or {})
@@ -622,6 +628,7 @@ def run_meta(scenario: Scenario, sim: Simulation, cores: list[int], *, pids: dic
         "crashed": crashed,
         "transport": transport,
         "nice": nice,
+        "malloc": _malloc(),
         "load_average": list(os.getloadavg()),
         "warnings": warnings,
     }

@@ -10,6 +10,9 @@ Recorded per stage and frame (one row of the profile):
   on the frames the probe watched (empty on the others).
 - ``gil_probe``: 1 on a probe frame, 0 on a timing frame.
 - ``rss_mb``: resident memory after the frame.
+- ``minor_faults`` and ``sys_ms``: page faults and kernel CPU time of the process during the call
+  (``getrusage``): the fresh pages a stage takes when the allocator returned its buffers to the
+  kernel (rtsim/allocator.py).
 
 Two kinds of frames, interleaved evenly after the warm-up: ``n_frames`` timing frames, during which
 the probe is parked (blocked on an event: no CPU, no GIL), and ``gil_probe_frames`` probe frames,
@@ -141,6 +144,7 @@ def profile_stages(
 
     overhead_ms, overhead_cpu_ms = measure_overhead()
     perf, tt = time.perf_counter_ns, time.thread_time_ns
+    usage, RUSAGE_SELF = resource.getrusage, resource.RUSAGE_SELF
     rows: list[tuple] = []
     probe = GilProbe()
     start = time.perf_counter()
@@ -170,6 +174,7 @@ def profile_stages(
             for st in stages:
                 args = [values[name] for name in st.inputs]
                 s0 = clocks.snapshot()
+                r0 = usage(RUSAGE_SELF)
                 t0 = perf()
                 c0 = tt()
                 out = st.fn(*args)
@@ -177,15 +182,17 @@ def profile_stages(
                     after_stage()
                 c1 = tt()
                 t1 = perf()
+                r1 = usage(RUSAGE_SELF)
                 s1 = clocks.snapshot()
                 values[st.name] = out
-                recs.append((st.name, t0, t1, c1 - c0, s0, s1))
+                recs.append((st.name, t0, t1, c1 - c0, s0, s1, r1.ru_minflt - r0.ru_minflt,
+                             (r1.ru_stime - r0.ru_stime) * 1e3))
             probe.sync()
             wakeups = probe.verdicts(probe.take()) if probed else None
             if not measured:
                 continue
             rss = _rss_mb()
-            for name, t0, t1, cpu_ns, s0, s1 in recs:
+            for name, t0, t1, cpu_ns, s0, s1, faults, sys_ms in recs:
                 n_thr, cpu_all = threads_used(s0, s1, t1 - t0)
                 if wakeups is not None:
                     frac = free_fraction(wakeups, t0, t1, probe.late_ns)
@@ -193,11 +200,12 @@ def profile_stages(
                 else:
                     frac = rel = float("nan")
                 rows.append((name, frame_no, (t1 - t0) / 1e6, cpu_ns / 1e6, n_thr, rel, frac,
-                             cpu_all, int(probed), rss))
+                             cpu_all, int(probed), rss, faults, round(sys_ms, 3)))
             if progress is not None:
                 progress(1)
     samples = pd.DataFrame(rows, columns=["stage", "frame", "wall_ms", "cpu_ms", "threads", "gil_released",
-                                          "gil_free_fraction", "cpu_all_ms", "gil_probe", "rss_mb"])
+                                          "gil_free_fraction", "cpu_all_ms", "gil_probe", "rss_mb",
+                                          "minor_faults", "sys_ms"])
     samples["gil_released"] = samples["gil_released"].astype("Int64")
     if subtract_overhead:
         samples["wall_ms"] = (samples["wall_ms"] - overhead_ms).clip(lower=0.0)

@@ -8,6 +8,8 @@ the backlog onset the simulator predicts (``fractions``). Paths are relative to 
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pathlib import Path
 
 from pydantic import (
@@ -68,6 +70,8 @@ class Study(_Strict):
     run: StudyRun = StudyRun()
     repeats: PositiveInt = 2
     nice: int = Field(0, ge=-20, le=19)
+    #: glibc malloc's thresholds for the study's live runs and profiles (rtsim/allocator.py)
+    malloc: Literal["default", "steady"] = "default"
     #: measure the committed stage profiles again here, in the study's run (None: use them as they are)
     reprofile: Reprofile | None = None
     configurations: list[Configuration] = Field(min_length=1)

@@ -78,7 +78,7 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
     check_study(study, study_file)
     avail = sorted(cores or os.sched_getaffinity(0))
     out = {"study": study.name, "file": str(study_file), "platform": study.platform, "repeats": study.repeats,
-           "run": study.run.model_dump(), "nice": study.nice, "targets": TARGETS,
+           "run": study.run.model_dump(), "nice": study.nice, "malloc": study.malloc, "targets": TARGETS,
            "reprofile": study.reprofile.model_dump() if study.reprofile else None,
            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "configurations": []}
     profiles_dir = (out_dir or Path(tempfile.mkdtemp(prefix="rtsim-study-profiles-"))) / "profiles"
