@@ -61,7 +61,7 @@ def resolve_time_models(scenario: Scenario, base_dir: Path | None) -> dict[tuple
             measured_on = seg.measured_on
             if isinstance(spec, ProfileTime):
                 path = resolve_profile_path(spec.profile, base_dir, field=f"{where}.ms.profile")
-                model = time_model_for(path, spec.stage, model=spec.model, column=spec.column)
+                model = time_model_for(path, spec.stage, model=spec.model, column=spec.column, order=spec.order)
                 if measured_on is None:
                     measured_on = cached_profile(path).metadata.get("platform")
             else:

@@ -44,11 +44,12 @@ def clear_cache() -> None:
         _samples.clear()
 
 
-def time_model_for(path: str | Path, stage: str, model: str = "empirical", column: str = "wall_ms") -> TimeModel:
+def time_model_for(path: str | Path, stage: str, model: str = "empirical", column: str = "wall_ms",
+                   order: str = "random") -> TimeModel:
     """The execution-time model of one stage of a profile.
 
-    ``empirical`` resamples the measured samples; ``fitted`` is the family that :func:`fit_best`
-    chose. The loaded profile (and each fit) is cached per file, until the file changes.
+    ``empirical`` resamples the measured samples (``order: sequence``: replays them in frame order);
+    ``fitted`` is the family that :func:`fit_best` chose. The loaded profile (and each fit) is cached per file, until the file changes.
     """
     if model not in MODELS:
         raise InputError(f"model must be one of {', '.join(MODELS)}, got {model!r}", file=path, field="model")
@@ -62,7 +63,7 @@ def time_model_for(path: str | Path, stage: str, model: str = "empirical", colum
             _samples[key] = samples
     samples = samples.copy()
     if model == "empirical":
-        return Empirical(samples)
+        return Empirical(samples, order=order)
     with _lock:
         fit = _fits.get(key)
     if fit is None:

@@ -256,6 +256,9 @@ def check_graph(s: Scenario, *, file=None, base_dir: Path | None = None, allow=(
                         fail(f"{sw}.resource", f"platform '{s.platform.name}' has no accelerator '{seg.resource}' (it has: {have})")
                     if isinstance(seg.ms, ProfileTime):
                         resolve_profile_path(seg.ms.profile, base_dir, file=file, field=f"{sw}.ms.profile")
+                        if seg.ms.order == "sequence" and seg.ms.model != "empirical":
+                            fail(f"{sw}.ms.order", "order: sequence replays the measured samples: it needs "
+                                                   "model: empirical")
     published: dict[str, str] = {}
     for src in s.sources:
         published.setdefault(src.topic, f"source {src.name}")

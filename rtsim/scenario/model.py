@@ -111,6 +111,9 @@ class ProfileTime(_Strict):
     stage: str
     model: Literal["empirical", "fitted"] = "empirical"
     column: str = "wall_ms"
+    #: empirical only: random resamples with replacement; sequence replays the frames in the order they
+    #: were measured, from the first, cycling (their drifts and runs of slow frames kept)
+    order: Literal["random", "sequence"] = "random"
 
 
 DistTime = Annotated[

@@ -4,8 +4,11 @@ The simulator takes execution times as input. A point's error against live there
 how far the stage times the simulation drew (a profile) are from what the stages took in the live
 runs, and how far the model of the executor, the lock, the scheduler and the middleware is from
 rclpy's. The second simulation separates them: every real detector stage's segment reads the CPU
-times that stage took in this point's live runs (recorded per instance in the trace), everything
-else is as in the first. Its error is the model's, given the work.
+times that stage took in this point's live runs (recorded per instance in the trace), replayed in the
+order the live instances took them (``order: sequence``: measured here, a stage's CPU time per frame
+has a lag-1 autocorrelation of 0.65-0.77 and still 0.3-0.5 ten frames apart, so slow frames come in
+runs that independent draws would scatter), everything else is as in the first. Its error is the
+model's, given the work.
 """
 
 from __future__ import annotations
@@ -52,7 +55,9 @@ def given_work_sets(scenario, acc: dict, out_dir: Path, name: str, platform: str
                 save_profile(dest, {"platform": platform, "method": "measured",
                                     "source": "the CPU time of each real stage instance in the point's live runs"},
                              samples)
-                sets += [f"{path}={dest}" for path in paths]
+                # replayed in the order the live instances took them: the runs of slow instances stay
+                sets += [f"{path}={dest}" for path in paths] + [f"{path[:-len('profile')]}order=sequence"
+                                                               for path in paths]
     return sets
 
 

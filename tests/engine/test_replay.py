@@ -72,3 +72,28 @@ def test_trace_model_replay_keeps_the_instances_order(tmp_path):
 def simulate_modelled(data: dict) -> np.ndarray:
     cb = run(data, seed=1).measured_callbacks().sort_values("start_ns")
     return cb["exec_ns"].to_numpy() / 1e6
+
+
+def test_a_profile_stage_replays_its_frames_in_order(tmp_path):
+    import pandas as pd
+
+    from rtsim.profiles.io import save_profile
+
+    values = [4.0, 1.0, 7.0, 2.5, 5.5, 3.0]
+    prof = tmp_path / "p.csv"
+    save_profile(prof, {"platform": "x86-dev", "method": "measured"},
+                 pd.DataFrame({"stage": "s", "frame": range(6), "wall_ms": values, "cpu_ms": values, "threads": 1,
+                               "gil_released": pd.NA}))
+    data = one_callback(20.0, 1.0, duration_s=1.0, warmup_s=0.0)
+    seg = {"resource": "cpu", "ms": {"profile": str(prof), "stage": "s", "column": "cpu_ms", "order": "sequence"},
+           "measured_on": "x86-dev"}
+    data["platform"] = "x86-dev"
+    data["processes"][0]["nodes"][0]["callbacks"][0]["work"] = [seg]
+    cb = run(data, seed=9).measured_callbacks()
+    exec_ms = cb.sort_values("start_ns")["exec_ns"].to_numpy() / 1e6
+    assert np.ptp(exec_ms - np.resize(values, len(exec_ms))) < 1e-3
+    # a fitted model has no order to replay
+    seg["ms"]["model"] = "fitted"
+    with pytest.raises(InputError) as err:
+        scenario_from_dict(data)
+    assert "sequence" in str(err.value)

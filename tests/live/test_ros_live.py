@@ -217,8 +217,10 @@ def test_a_study_of_real_stages_profiles_them_again_and_simulates_on_the_live_st
     assert again["rate_hz"] is None and paced["rate_hz"] == 40
     assert Path(paced["measured"]).name == "of-S-f32-40hz.csv" and Path(paced["measured"]).exists()
     # the second simulation reads every stage's CPU times from the live run: one sample per instance
-    given = point["given_work_sets"]
-    assert len(given) == 5 and point["sim_given_work"]["count"] > 50 and "error_given_work" in point
+    given = [g for g in point["given_work_sets"] if ".ms.profile=" in g]
+    orders = [g for g in point["given_work_sets"] if g.endswith(".ms.order=sequence")]
+    assert len(given) == len(orders) == 5  # replayed in the live instances' order
+    assert point["sim_given_work"]["count"] > 50 and "error_given_work" in point
     from rtsim.profiles.io import load_profile
 
     prof = load_profile(Path(given[0].split("=", 1)[1]))
