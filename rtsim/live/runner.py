@@ -188,7 +188,7 @@ def _malloc() -> str:
 
 
 def live_stage_config(scenario: Scenario) -> dict:
-    """``meta.live`` of a scenario: ``{detector, genes | config, precision, scene, frames}``."""
+    """``meta.live`` of a scenario: ``{detector, genes | config, precision, scene, frames, threads}``."""
     cfg = dict(scenario.meta.get("live") or {})
     if "detector" not in cfg:
         raise InputError("meta.live needs 'detector' (bvae or of)", field="meta.live.detector")
@@ -202,6 +202,7 @@ def live_stage_config(scenario: Scenario) -> dict:
             raise InputError(f"no paper configuration {config!r} of detector {cfg['detector']!r}",
                              field="meta.live.config") from None
     cfg.setdefault("precision", "f32")
+    cfg.setdefault("threads", 1)
     cfg.setdefault("scene", 0)
     cfg.setdefault("frames", 16)
     return cfg
@@ -211,13 +212,15 @@ def build_live_stages(scenario: Scenario, proc: ProcessRt) -> dict:
     """The real detector stages of ``proc``'s segments, by (callback key, segment index): a segment
     whose ``name`` is a stage's name (``bvae.encode``, ``of.flow``, ...) runs that stage instead of
     burning its sampled time. Each process builds its own (stateful) stages; weights are freshly
-    initialised unless ``meta.live.model_dir`` names a trained model."""
-    import torch
-
+    initialised unless ``meta.live.model_dir`` names a trained model. PyTorch's and OpenCV's pools get
+    ``meta.live.threads`` threads (1 by default, as the committed profiles were measured): left at its
+    default, OpenCV sizes its pool by the cores the process may use, so on two cores the optical
+    flow's resize, CLAHE and Farneback ran on two threads live and on one in the profile."""
     from detectors.stages import build_stages
+    from rtsim.profiles.make import set_threads
 
-    torch.set_num_threads(1)
     cfg = live_stage_config(scenario)
+    set_threads(int(cfg["threads"]))
     model_dir = Path(cfg["model_dir"]) if cfg.get("model_dir") else None
     by_name = {st.name: st for st in build_stages(cfg["detector"], cfg["genes"], cfg["precision"], model_dir)}
     out = {}
