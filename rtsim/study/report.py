@@ -31,7 +31,7 @@ def study_markdown(res: dict) -> str:
              f"`rtsim study {res['file']}` ({res['started']} to {res.get('finished', '?')}): every point run "
              f"{res['repeats']} times on real ROS 2 (rclpy over Fast DDS) and simulated on platform "
              f"`{res['platform']}`; {res['run']['duration_s']:g} s per run, the first {res['run']['warmup_s']:g} s "
-             f"left out, niceness {res['nice']}. Latency: the chain's, from the camera's publish to the end "
+             f"left out, niceness {res['nice']}, glibc malloc {res.get('malloc', 'default')}. Latency: the chain's, from the camera's publish to the end "
              f"of its last callback. Targets below the onset: mean within {100 * t['mean']:.0f} %, p95 within "
              f"{100 * t['p95']:.0f} %; onset within {100 * t['onset']:.0f} %. Spread: (max - min) / mean of "
              "the live runs. Error given the live stage times: the point simulated again with each real "

@@ -134,7 +134,8 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
                     if run.interrupted:
                         raise KeyboardInterrupt
                     lives.append(_point(live_result(trace).summary(), chain)
-                                 | {"load_average": run.meta["load_average"], "work_cost_ratio": _cost_ratio(trace)})
+                                 | {"load_average": run.meta["load_average"], "work_cost_ratio": _cost_ratio(trace),
+                                    "malloc": run.meta.get("malloc", "default")})
                     add_live_stage_times(trace, stage_times)
             point = {"rate_hz": rate, "sim": sim, "live": lives,
                      **({"profile_sets": point_sets} if point_sets is not extra else {})}

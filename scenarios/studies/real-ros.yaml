@@ -11,6 +11,9 @@ platform: x86-dev-ros
 run: {duration_s: 8, warmup_s: 1, seed: 7}
 repeats: 2
 nice: -20
+# glibc's mmap and trim thresholds fixed for the live processes and the profiles alike, so that a stage's
+# per-frame page faults do not depend on the process's history (docs/profiling.md, "Page faults")
+malloc: steady
 # the detector stages' profiles measured again on this host first, back to back and paced at each
 # point's rate (rtsim/study/reprofile.py)
 reprofile: {frames: 100, warmup: 10, paced: true}

@@ -216,6 +216,11 @@ def test_a_study_of_real_stages_profiles_them_again_and_simulates_on_the_live_st
     (paced,) = cfg["paced_profiles"]
     assert again["rate_hz"] is None and paced["rate_hz"] == 40
     assert Path(paced["measured"]).name == "of-S-f32-40hz.csv" and Path(paced["measured"]).exists()
+    # malloc: steady reached the profiles it measured and the live run
+    from rtsim.profiles.io import load_profile as _load
+
+    assert res["malloc"] == "steady" and _load(Path(paced["measured"])).metadata["malloc"]["malloc"] == "steady"
+    assert [lv["malloc"] for lv in point["live"]] == ["steady"]
     # the second simulation reads every stage's CPU times from the live run: one sample per instance
     given = [g for g in point["given_work_sets"] if ".ms.profile=" in g]
     orders = [g for g in point["given_work_sets"] if g.endswith(".ms.order=sequence")]

@@ -6,6 +6,7 @@ platform: x86-dev-ros
 run: {duration_s: 3, warmup_s: 0.5, seed: 1}
 repeats: 1
 reprofile: {frames: 20, warmup: 2, paced: true}
+malloc: steady  # the study starts itself again with glibc's thresholds fixed; its profiles and runs inherit them
 configurations:
   - name: of S mono-st
     scenario: ../../../../scenarios/paper/of/rpi-cpu/S-f32-mono-st-keep-last.yaml
