@@ -72,6 +72,8 @@ class Study(_Strict):
     nice: int = Field(0, ge=-20, le=19)
     #: glibc malloc's thresholds for the study's live runs and profiles (rtsim/allocator.py)
     malloc: Literal["default", "steady"] = "default"
+    #: simulate the sources as the rclpy publisher process the live runs have (``sources[].cost: rclpy``)
+    source_cost: bool = False
     #: measure the committed stage profiles again here, in the study's run (None: use them as they are)
     reprofile: Reprofile | None = None
     configurations: list[Configuration] = Field(min_length=1)

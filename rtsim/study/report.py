@@ -42,8 +42,15 @@ def study_markdown(res: dict) -> str:
                   f"`{c['chain']}`."]
         if c.get("sim_onset_hz"):
             verdict = "" if "onset_meets" not in c else (" ok" if c["onset_meets"] else " **miss**")
-            lines.append(f"Onset: simulated {c['sim_onset_hz']:.2f} Hz, live {c.get('live_onset_hz') or 0:.2f} Hz "
-                         f"({_pct(c.get('onset_error'))}){verdict}.")
+            top = c["points"][-1]["rate_hz"] if c.get("points") else None
+            if c.get("sim_onset_at_top_hz") is not None:
+                lines.append(f"Onset (output at the top point's input, {top:g} Hz): simulated "
+                             f"{c['sim_onset_at_top_hz']:.2f} Hz, live {c.get('live_onset_hz') or 0:.2f} Hz "
+                             f"({_pct(c.get('onset_error'))}){verdict}; the rates were placed at the simulated "
+                             f"onset {c['sim_onset_hz']:.2f} Hz.")
+            else:
+                lines.append(f"Onset: simulated {c['sim_onset_hz']:.2f} Hz, live {c.get('live_onset_hz') or 0:.2f} Hz "
+                             f"({_pct(c.get('onset_error'))}){verdict}.")
         for pr in c.get("profiles", ()):
             lines.append(f"Stage profile `{Path(pr['committed']).name}` measured again here: "
                          f"{pr['committed_cpu_ms']:.2f} ms of CPU per frame committed, {pr['measured_cpu_ms']:.2f} ms now.")

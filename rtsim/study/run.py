@@ -36,6 +36,13 @@ def _scenario(study: Study, cfg: Configuration, base: Path, rate: float | None =
             f"run.duration_s={study.run.duration_s}", f"run.warmup_s={study.run.warmup_s}",
             f"run.seed={study.run.seed}", *cfg.set, *extra]
     sc = load_scenario(base / cfg.scenario, sets)
+    # the live runs' sources are an rclpy publisher process on the run's cores: with source_cost, the
+    # simulated sources pay rclpy's serialisation as they do (unless a configuration says otherwise)
+    own = {s.split("=", 1)[0] for s in cfg.set}
+    costs = [f"sources.{src.name}.cost=rclpy" for src in sc.sources if f"sources.{src.name}.cost" not in own]
+    if costs and study.source_cost:
+        sets = [*sets[:5], *costs, *sets[5:]]
+        sc = load_scenario(base / cfg.scenario, sets)
     source = cfg.source or (sc.sources[0].name if sc.sources else None)
     if source is None or source not in {s.name for s in sc.sources}:
         raise InputError(f"no source {source!r} in {cfg.scenario}", field=f"configurations.{cfg.name}.source")
@@ -248,7 +255,13 @@ def judge(entry: dict) -> dict:
         if p["below_onset"] and p["error"]["mean"] is not None:
             p["meets"] = {k: abs(p["error"][k]) <= TARGETS[k] for k in ("mean", "p95") if p["error"][k] is not None}
     if entry.get("sim_onset_hz") and entry.get("live_onset_hz"):
-        err = _rel(entry["sim_onset_hz"], entry["live_onset_hz"])
+        # judged at the same input: the live onset is the output at the top point, and so is the
+        # simulated one (the output under overload falls as the input grows, and sim_onset_hz, which
+        # placed the rates, was found at up to three times the input)
+        top = entry["points"][-1]
+        sim_top = top["sim"]["output_hz"] if top["sim"]["output_hz"] < 0.95 * top["sim"]["input_hz"] else None
+        entry["sim_onset_at_top_hz"] = sim_top
+        err = _rel(sim_top if sim_top is not None else entry["sim_onset_hz"], entry["live_onset_hz"])
         entry["onset_error"] = err
         entry["onset_meets"] = abs(err) <= TARGETS["onset"]
     return entry
