@@ -36,7 +36,8 @@ def study_markdown(res: dict) -> str:
              f"{100 * t['p95']:.0f} %; onset within {100 * t['onset']:.0f} %. Spread: (max - min) / mean of "
              "the live runs. Error given the live stage times: the point simulated again with each real "
              "detector stage drawing the CPU times it took in the point's live runs (the model's own error, "
-             "the profile's taken out).", ""]
+             "the profile's taken out). Host background: the other programs' CPU-bound threads per core just "
+             "before each live run (rtsim.live.calibrate.measure_background).", ""]
     for c in res["configurations"]:
         lines += [f"## {c['name']}", "", f"`{c['scenario']}` {' '.join(c['set'])}, {c['cores']} cores, chain "
                   f"`{c['chain']}`."]
@@ -59,22 +60,25 @@ def study_markdown(res: dict) -> str:
             lines.append("Paced at each point's rate: " + ", ".join(
                 f"{pr['rate_hz']:g} Hz {pr['measured_cpu_ms']:.2f} ms" for pr in paced) + " of CPU per frame.")
         lines += ["", "| rate Hz | live mean / p95 ms | spread mean / p95 | simulated mean / p95 ms | error mean | "
-                  "error p95 | live / sim output Hz | work cost live / model | error given the live stage times |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "error p95 | live / sim output Hz | work cost live / model | error given the live stage times | "
+                  "host background |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for p in c["points"]:
             sp, er, m = p["spread"], p["error"], p["meets"]
             if not p["live"]:
-                lines.append(f"| {p['rate_hz']:g} | every live run failed | | | | | | | |")
+                lines.append(f"| {p['rate_hz']:g} | every live run failed | | | | | | | | |")
                 continue
             out_live = sum(x["output_hz"] for x in p["live"]) / len(p["live"])
             ratios = [x["work_cost_ratio"] for x in p["live"] if x.get("work_cost_ratio")]
             ratio = f"{sum(ratios) / len(ratios):.2f}" if ratios else "-"
+            bgs = [x["background"] for x in p["live"] if x.get("background") is not None]
+            bg = " / ".join(f"{b:.2f}" for b in bgs) if bgs else "-"
             lines.append(f"| {p['rate_hz']:g}{'' if p['below_onset'] else ' (past onset)'} | "
                          f"{_ms(p['live_mean_ms'])} / {_ms(p['live_p95_ms'])} | "
                          f"{_pct(sp['mean'])} / {_pct(sp['p95'])} | {_ms(p['sim']['mean_ms'])} / "
                          f"{_ms(p['sim']['p95_ms'])} | {_pct(er['mean'])}{_ok(m, 'mean')} | "
                          f"{_pct(er['p95'])}{_ok(m, 'p95')} | {out_live:.1f} / {p['sim']['output_hz']:.1f} | "
-                         f"{ratio} | {_given(p)} |")
+                         f"{ratio} | {_given(p)} | {bg} |")
         for f in c.get("failed_runs", []):
             lines.append(f"\nA live run at {f['rate_hz']:g} Hz failed: {f['error']}")
         lines.append("")
