@@ -495,5 +495,30 @@ def measure_background(cores: list[int], bursts: int = 8, burst_ms: float = 10.0
             "per_core": {str(k): round(v, 3) for k, v in per_core.items()}}
 
 
+def measure_occupancy(cores: list[int], seconds: float = 0.5) -> dict:
+    """How busy other programs keep each core: the share of ``seconds`` it was not idle (/proc/stat:
+    user, nice, system, irq, softirq, steal over all), taken while this program waits. Unlike
+    :func:`measure_background` it does not depend on the weight of the one who measures."""
+    def snap() -> dict[int, tuple[int, int]]:
+        out = {}
+        with open("/proc/stat") as fh:
+            for line in fh:
+                if line.startswith("cpu") and line[3:4].isdigit():
+                    name, *vals = line.split()
+                    v = [int(x) for x in vals[:8]]
+                    out[int(name[3:])] = (sum(v), v[3] + v[4])
+        return out
+
+    a = snap()
+    time.sleep(seconds)
+    b = snap()
+    per_core = {}
+    for c in cores:
+        if c in a and c in b and b[c][0] > a[c][0]:
+            per_core[c] = 1.0 - (b[c][1] - a[c][1]) / (b[c][0] - a[c][0])
+    mean = float(np.mean(list(per_core.values()))) if per_core else 0.0
+    return {"busy": round(mean, 3), "per_core": {str(k): round(v, 3) for k, v in per_core.items()}}
+
+
 def burn_ms_to_ns(ms: float) -> int:
     return int(ms * 1e6)

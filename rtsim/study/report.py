@@ -36,8 +36,9 @@ def study_markdown(res: dict) -> str:
              f"{100 * t['p95']:.0f} %; onset within {100 * t['onset']:.0f} %. Spread: (max - min) / mean of "
              "the live runs. Error given the live stage times: the point simulated again with each real "
              "detector stage drawing the CPU times it took in the point's live runs (the model's own error, "
-             "the profile's taken out). Host background: the other programs' CPU-bound threads per core just "
-             "before each live run (rtsim.live.calibrate.measure_background).", ""]
+             "the profile's taken out). Host background: the share of the time other programs kept the run's "
+             "cores busy in the half second before each live run (/proc/stat; "
+             "rtsim.live.calibrate.measure_occupancy).", ""]
     for c in res["configurations"]:
         lines += [f"## {c['name']}", "", f"`{c['scenario']}` {' '.join(c['set'])}, {c['cores']} cores, chain "
                   f"`{c['chain']}`."]

@@ -25,7 +25,7 @@ from rtsim.live.ros.run import run_ros
 from rtsim.scenario import load_scenario
 from rtsim.study.given_work import add_live_stage_times, given_work_sets
 from rtsim.study.model import Configuration, Study
-from rtsim.live.calibrate import measure_background
+from rtsim.live.calibrate import measure_occupancy
 from rtsim.study.reprofile import profile_references, reprofile
 
 #: what the issue asks of the model below the onset, and of the onset
@@ -133,9 +133,9 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
                     trace = Path(tmp) / "trace"
                     if keep_traces is not None:
                         trace = keep_traces / f"{_slug(cfg.name)}-{rate:g}hz-{k + 1}"
-                    # the other programs' CPU demand on the run's cores just before it (what decides,
-                    # for one, where the kernel wakes a MultiThreadedExecutor's workers)
-                    background = measure_background(run_cores, bursts=4)["threads_per_core"]
+                    # how busy other programs keep the run's cores just before it (what decides, for
+                    # one, where the kernel wakes a MultiThreadedExecutor's workers)
+                    background = measure_occupancy(run_cores)["busy"]
                     try:
                         run = run_ros(sc_r, trace, cores=run_cores, nice=study.nice, base_dir=base)
                     except (InputError, RuntimeError) as exc:  # one failed run: recorded, the study goes on

@@ -28,3 +28,10 @@ def test_without_a_simulated_backlog_at_the_top_the_placing_onset_is_used():
     judge(entry)
     assert entry["sim_onset_at_top_hz"] is None
     assert entry["onset_error"] == pytest.approx(70 / 180) and not entry["onset_meets"]
+
+
+def test_occupancy_is_a_share_per_core():
+    from rtsim.live.calibrate import measure_occupancy
+
+    occ = measure_occupancy([0], seconds=0.2)
+    assert 0.0 <= occ["busy"] <= 1.0 and set(occ["per_core"]) <= {"0"}
