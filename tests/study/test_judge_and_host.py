@@ -1,4 +1,4 @@
-"""A study's onset verdict: live and simulated output compared at the same input (the top point)."""
+"""A study's onset verdict (live and simulated output compared at the same input, the top point), and the host's occupancy it records."""
 
 from __future__ import annotations
 
