@@ -8,9 +8,8 @@ the backlog onset the simulator predicts (``fractions``). Paths are relative to 
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pathlib import Path
+from typing import Literal
 
 from pydantic import (
     BaseModel,

@@ -20,12 +20,12 @@ import numpy as np
 
 from rtsim.engine import simulate
 from rtsim.errors import InputError
+from rtsim.live.calibrate import measure_occupancy
 from rtsim.live.results import live_result
 from rtsim.live.ros.run import run_ros
 from rtsim.scenario import load_scenario
 from rtsim.study.given_work import add_live_stage_times, given_work_sets
 from rtsim.study.model import Configuration, Study
-from rtsim.live.calibrate import measure_occupancy
 from rtsim.study.reprofile import profile_references, reprofile
 
 #: what the issue asks of the model below the onset, and of the onset

@@ -108,10 +108,10 @@ def agreement(trace_dir: str | Path) -> dict:
             n_points += n
             offsets += got
         per_topic = defaultdict(lambda: [0, 0])
-        for key, rows in runner[kind].items():
+        for rows in runner[kind].values():
             for _t, topic in rows:
                 per_topic[topic][0] += 1
-        for key, pts in points.items():
+        for pts in points.values():
             for _t, topic in pts:
                 per_topic[topic][1] += 1
         q = np.quantile(np.array(offsets, dtype=float) / 1e3, [0.0, 0.5, 0.99, 1.0]) if offsets else [None] * 4
