@@ -54,6 +54,10 @@ def study(study_file, out, only, repeats, duration, cores, keep_traces, report_f
         from rtsim import allocator
 
         allocator.ensure(st.malloc)  # steady: starts the study again with glibc's thresholds set
+        if st.ros2_tracing:  # before rclpy is first imported
+            from rtsim.live.ros import tracing
+
+            tracing.load(tracing.prepare(say=lambda m: click.echo(f"rtsim: {m}", err=True)))
         from rtsim.live.ros.run import check_runnable  # noqa: F401 - fails early without ROS 2
 
         updates = {}

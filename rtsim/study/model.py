@@ -73,6 +73,9 @@ class Study(_Strict):
     malloc: Literal["default", "steady"] = "default"
     #: simulate the sources as the rclpy publisher process the live runs have (``sources[].cost: rclpy``)
     source_cost: bool = False
+    #: record every live run with ros2_tracing too and check the runner's stamps against it
+    #: (``rtsim live --ros2-tracing``; needs lttng-tools)
+    ros2_tracing: bool = False
     #: measure the committed stage profiles again here, in the study's run (None: use them as they are)
     reprofile: Reprofile | None = None
     configurations: list[Configuration] = Field(min_length=1)

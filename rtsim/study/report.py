@@ -10,6 +10,10 @@ def _ms(v) -> str:
     return "-" if v is None else f"{v:.1f}"
 
 
+def _span(values: list) -> str:
+    return f"{values[0]:g} to {values[-1]:g}" if values else "-"
+
+
 def _pct(v) -> str:
     return "-" if v is None else f"{100 * v:+.1f} %"
 
@@ -39,6 +43,15 @@ def study_markdown(res: dict) -> str:
              "the profile's taken out). Host background: the share of the time other programs kept the run's "
              "cores busy in the half second before each live run (/proc/stat; "
              "rtsim.live.calibrate.measure_occupancy).", ""]
+    tr = [x["ros2_tracing"] for c in res["configurations"] for p in c["points"] for x in p["live"]
+          if x.get("ros2_tracing")]
+    if tr:
+        tot = {k: [sum(t[k][f] for t in tr) for f in ("runner", "tracepoints", "paired")] for k in ("publish", "take")}
+        med = {k: sorted(t[k]["median_us"] for t in tr if t[k]["median_us"] is not None) for k in ("publish", "take")}
+        lines += [f"ros2_tracing recorded every live run ({len(tr)}): the runner's publishes "
+                  f"{tot['publish'][2]} paired of {tot['publish'][0]} (rcl_publish events: {tot['publish'][1]}), "
+                  f"its takes {tot['take'][2]} of {tot['take'][0]} (rmw_take: {tot['take'][1]}); median offsets "
+                  f"per run {_span(med['publish'])} us (publish) and {_span(med['take'])} us (take).", ""]
     for c in res["configurations"]:
         lines += [f"## {c['name']}", "", f"`{c['scenario']}` {' '.join(c['set'])}, {c['cores']} cores, chain "
                   f"`{c['chain']}`."]

@@ -86,7 +86,8 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
     check_study(study, study_file)
     avail = sorted(cores or os.sched_getaffinity(0))
     out = {"study": study.name, "file": str(study_file), "platform": study.platform, "repeats": study.repeats,
-           "run": study.run.model_dump(), "nice": study.nice, "malloc": study.malloc, "targets": TARGETS,
+           "run": study.run.model_dump(), "nice": study.nice, "malloc": study.malloc,
+           "ros2_tracing": study.ros2_tracing, "targets": TARGETS,
            "reprofile": study.reprofile.model_dump() if study.reprofile else None,
            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "configurations": []}
     profiles_dir = (out_dir or Path(tempfile.mkdtemp(prefix="rtsim-study-profiles-"))) / "profiles"
@@ -137,7 +138,8 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
                     # one, where the kernel wakes a MultiThreadedExecutor's workers)
                     background = measure_occupancy(run_cores)["busy"]
                     try:
-                        run = run_ros(sc_r, trace, cores=run_cores, nice=study.nice, base_dir=base)
+                        run = run_ros(sc_r, trace, cores=run_cores, nice=study.nice, base_dir=base,
+                                      ros2_tracing=study.ros2_tracing)
                     except (InputError, RuntimeError) as exc:  # one failed run: recorded, the study goes on
                         say(f"{cfg.name}: {rate:g} Hz, live run {k + 1} failed: {exc}")
                         entry.setdefault("failed_runs", []).append({"rate_hz": rate, "error": str(exc)})
@@ -146,7 +148,9 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
                         raise KeyboardInterrupt
                     lives.append(_point(live_result(trace).summary(), chain)
                                  | {"load_average": run.meta["load_average"], "work_cost_ratio": _cost_ratio(trace),
-                                    "malloc": run.meta.get("malloc", "default"), "background": background})
+                                    "malloc": run.meta.get("malloc", "default"), "background": background,
+                                    **({"ros2_tracing": _agreement_brief(run.meta["ros2_tracing_agreement"])}
+                                       if study.ros2_tracing else {})})
                     add_live_stage_times(trace, stage_times)
             point = {"rate_hz": rate, "sim": sim, "live": lives,
                      **({"profile_sets": point_sets} if point_sets is not extra else {})}
@@ -177,6 +181,12 @@ def _sim_onset(study: Study, cfg: Configuration, base: Path, rate: float, extra:
         rate *= 3
     raise InputError(f"no backlog up to {rate / 3:.4g} Hz in the simulation: give rates instead of fractions",
                      field=f"configurations.{cfg.name}.fractions")
+
+
+def _agreement_brief(a: dict) -> dict:
+    """Per kind (publish, take): runner stamps, tracepoints, pairs and the median offset in us."""
+    return {k: {"runner": a[k]["runner"], "tracepoints": a[k]["tracepoints"], "paired": a[k]["paired"],
+                "median_us": a[k]["offset_us"]["median"]} for k in ("publish", "take")}
 
 
 def _cost_ratio(trace: Path) -> float | None:

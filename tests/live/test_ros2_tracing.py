@@ -63,3 +63,17 @@ def test_a_traced_real_run_agrees_with_ros2_tracing(tmp_path):
     assert pubs[user].groupby("topic").size().to_dict() == live[live["event"] == "publish"].groupby("topic").size().to_dict()
     assert takes.dropna(subset=["topic"]).groupby("topic").size().to_dict() == \
         live[live["event"] == "take"].groupby("topic").size().to_dict()
+
+
+@pytest.mark.skipif(shutil.which("lttng-sessiond") is None, reason="needs lttng-tools (apt-get install lttng-tools)")
+def test_a_study_records_its_runs_with_ros2_tracing(tmp_path):
+    pytest.importorskip("rclpy", reason="needs the ros extra (pip install -e '.[ros]')")
+    out = tmp_path / "s"
+    p = subprocess.run([sys.executable, "-m", "rtsim", "study", str(DATA / "study-traced.yaml"), "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads((out / "study.json").read_text())
+    (live,) = res["configurations"][0]["points"][0]["live"]
+    t = live["ros2_tracing"]
+    assert t["publish"]["paired"] == t["publish"]["runner"] > 50 and t["take"]["paired"] == t["take"]["runner"] > 50
+    assert "ros2_tracing recorded every live run (1)" in (out / "study.md").read_text()
