@@ -14,6 +14,8 @@ nice: -20
 # glibc's mmap and trim thresholds fixed for the live processes and the profiles alike, so that a stage's
 # per-frame page faults do not depend on the process's history (docs/profiling.md, "Page faults")
 malloc: steady
+# every live run recorded with ros2_tracing too, and the runner's own stamps checked against it
+ros2_tracing: true
 # the detector stages' profiles measured again on this host first, back to back and paced at each
 # point's rate (rtsim/study/reprofile.py)
 reprofile: {frames: 100, warmup: 10, paced: true}
