@@ -86,7 +86,7 @@ def live(scenario, trace_out, cores, duration, seed, overrides, nice, emulate, r
     click.echo(f"ran '{sc.name}' live {how} for {run.meta['elapsed_s']:.2f} s on cores "
                f"{','.join(map(str, core_list))} (load average {run.meta['load_average'][0]:.2f}); "
                f"wrote the trace to {trace_out}/ (trace.csv, meta.json, extra.csv){ctf}", err=True)
-    if ros2_tracing:
+    if ros2_tracing and "ros2_tracing_agreement" in run.meta:
         from rtsim.live.ros.tracecheck import summary_line
 
         click.echo(f"ros2_tracing against the runner's own stamps: {summary_line(run.meta['ros2_tracing_agreement'])}",

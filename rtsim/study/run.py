@@ -150,7 +150,7 @@ def run_study(study: Study, study_file: Path, *, cores: list[int] | None = None,
                                  | {"load_average": run.meta["load_average"], "work_cost_ratio": _cost_ratio(trace),
                                     "malloc": run.meta.get("malloc", "default"), "background": background,
                                     **({"ros2_tracing": _agreement_brief(run.meta["ros2_tracing_agreement"])}
-                                       if study.ros2_tracing else {})})
+                                       if "ros2_tracing_agreement" in run.meta else {})})
                     add_live_stage_times(trace, stage_times)
             point = {"rate_hz": rate, "sim": sim, "live": lives,
                      **({"profile_sets": point_sets} if point_sets is not extra else {})}

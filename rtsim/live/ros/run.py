@@ -319,7 +319,10 @@ def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | Non
         finally:
             signal.signal(signal.SIGINT, signal.default_int_handler)
             if session is not None:
-                session.__exit__(None, None, None)
+                try:
+                    session.__exit__(None, None, None)
+                except InputError as exc:  # the run's own trace is complete: say so and keep it
+                    warnings.append(f"ros2_tracing: {exc.reason}")
     crashed = [p.name for p in children if p.exitcode not in (0, None) and p.exitcode != -signal.SIGTERM]
     t0 = t0_value.value
     from rtsim.live.ros.env import installed_version
@@ -340,7 +343,12 @@ def run_ros(scenario: Scenario, trace_dir: str | Path, *, cores: list[int] | Non
     if ros2_tracing:
         from rtsim.live.ros.tracecheck import agreement
 
-        meta["ros2_tracing_agreement"] = extra["ros2_tracing_agreement"] = agreement(trace_dir)
+        try:
+            meta["ros2_tracing_agreement"] = extra["ros2_tracing_agreement"] = agreement(trace_dir)
+        except (InputError, ValueError, KeyError) as exc:  # the CTF trace unreadable: the run stands
+            reason = getattr(exc, "reason", None) or f"{type(exc).__name__}: {exc}"
+            meta.setdefault("warnings", []).append(f"ros2_tracing: the CTF trace could not be checked: {reason}")
+            extra["warnings"] = meta["warnings"]
     meta_file = trace_dir / "meta.json"
     meta_file.write_text(json.dumps({**json.loads(meta_file.read_text()), **extra}, indent=1))
     errors = [e for f in sorted((trace_dir / "parts").glob("*.error")) for e in f.read_text().splitlines()]
