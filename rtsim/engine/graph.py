@@ -133,8 +133,8 @@ class CallbackRt:
     period_ns: int = 0
     next_call_ns: int = 0
     in_flight: bool = False
-    #: what the run needs of it that never changes (rtsim.engine.runtime.Simulation._plan)
-    plan: tuple | None = None
+    #: what the run needs of it that never changes (rtsim.engine.instance.CallbackPlan)
+    plan: object = None
 
     @property
     def trigger(self) -> str:

@@ -60,14 +60,19 @@ class Middleware:
         """Before a callback's publish: (serialisation ns the publishing thread spends first, the
         event its receive threads wait on, their processes) (:meth:`_begin_send`); the caller runs the
         serialisation and then calls :meth:`publish`."""
-        key = (proc, topic, nbytes, payload)
-        ser = self._pub_ser.get(key)
-        if ser is None:
-            ser = self._pub_ser[key] = self._serialize_ns(proc, topic, nbytes, payload)
+        ser = self.publish_ser_ns(proc, topic, nbytes, payload)
         if not ser:
             return 0, None, NOBODY
         sending, woken = self._begin_send(topic, nbytes, proc)
         return ser, sending, woken
+
+    def publish_ser_ns(self, proc: ProcessRt, topic: str, nbytes: int, payload: str) -> int:
+        """The serialisation ns of a publish (fixed for the run; 0: :meth:`begin_publish` does nothing)."""
+        key = (proc, topic, nbytes, payload)
+        ser = self._pub_ser.get(key)
+        if ser is None:
+            ser = self._pub_ser[key] = self._serialize_ns(proc, topic, nbytes, payload)
+        return ser
 
     def _serialize_ns(self, proc: ProcessRt, topic: str, nbytes: int, payload: str) -> int:
         """The serialisation a publish costs its thread (0 when no subscription needs the middleware)."""

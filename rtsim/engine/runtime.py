@@ -32,6 +32,7 @@ from rtsim.engine.graph import (
     resolve_time_models,
     stream_rng,
 )
+from rtsim.engine.instance import plan_for, run_simple
 from rtsim.engine.joins import build_joins
 from rtsim.engine.middleware import Middleware
 from rtsim.engine.records import SummaryRecords, TableRecords
@@ -254,29 +255,28 @@ class Simulation:
             self.cpu.cancel(spin)
         dev.resource.release(req)
 
-    def _plan(self, cb: CallbackRt) -> tuple:
-        """What :meth:`run_callback` needs of ``cb`` that never changes during the run (every thread
-        exists once the run starts)."""
-        proc = cb.process
-        return (self.joins.get(cb.key) if self.joins else None,
-                self.chains_at_start.get(cb.key) if self.chains_at_start else None,
-                self.chains_by_key.get(cb.key),
-                proc.gil is not None and len(proc.threads) > 1)
-
     def run_callback(self, thread: SimThread, cb: CallbackRt, delivery: Delivery | None, ready_ns: int,
                      overhead_ns: int, overhead_gil: bool):
-        """Generator: one callback instance on ``thread``, recorded when it ends. CPU work that needs
-        no interpreter-lock hand-over is one job (``cpu.execute``), yielded here directly."""
+        """Generator: one callback instance on ``thread``, recorded when it ends (the fast path of
+        rtsim.engine.instance where the callback's plan allows it)."""
+        plan = cb.plan
+        if plan is None:
+            plan = cb.plan = plan_for(self, cb)
+        if plan.simple and not overhead_gil:
+            return run_simple(self, thread, cb, plan, delivery, ready_ns, overhead_ns)
+        return self._run_callback(thread, cb, plan, delivery, ready_ns, overhead_ns, overhead_gil)
+
+    def _run_callback(self, thread: SimThread, cb: CallbackRt, plan, delivery: Delivery | None, ready_ns: int,
+                      overhead_ns: int, overhead_gil: bool):
+        """Generator: the general path of :meth:`run_callback`. CPU work that needs no interpreter-lock
+        hand-over is one job (``cpu.execute``), yielded here directly."""
         env = self.env
         start = env._now
         cpu0 = thread.cpu_ns
         proc = cb.process
         key = cb.key
         execute = self.cpu.execute
-        plan = cb.plan
-        if plan is None:
-            plan = cb.plan = self._plan(cb)
-        join, at_start, chains, shared_gil = plan
+        join, at_start, chains, shared_gil = plan.join, plan.at_start, plan.chains, plan.shared_gil
         pre, pre_gil = overhead_ns, overhead_gil
         msg = delivery.msg if delivery is not None else None
         origins = msg.origins if msg is not None else {}
