@@ -204,54 +204,76 @@ class MultiThreaded(ExecutorBase):
         return None
 
     def run(self, thread):
+        """One thread's loop. The snapshot's next handle, the ready set and the take are written out
+        here (``_next_from_snapshot``, ``ready``, ``take``): this loop runs once or more per callback."""
         exclusive = list({h.group: None for h in self.handles if h.group.exclusive})
         mutex = self.wait_mutex
+        env, ordered, timers, records = self.env, self.ordered, self.timers, self.sim.records
+        run_callback = self.sim.run_callback
+        wait_ns, dispatch_ns, rclpy = self.wait_ns, self.dispatch_ns, self.proc.rclpy
         while True:
             yield mutex.acquire(thread)
             overhead = 0
-            handle = self._next_from_snapshot()
-            while handle is None:
+            handle = None
+            while True:
+                snapshot = self.snapshot
+                for i, h in enumerate(snapshot):  # the first whose group is free
+                    g = h.group
+                    if not (g.exclusive and g.taken):
+                        del snapshot[i]
+                        handle = h
+                        break
+                if handle is not None:
+                    break
                 # wait_for_work: the old snapshot is discarded; taken groups are left out of the wait set
                 self.snapshot = []
-                excluded_groups = {g for g in exclusive if g.taken}
-                if excluded_groups:
-                    def excluded(h, g=excluded_groups):
-                        return h.group in g
-                else:
-                    excluded = None
-
-                ready = self.ready(excluded)
+                taken = []
+                for g in exclusive:
+                    if g.taken:
+                        taken.append(g)
+                ready = []
+                now = env._now
+                for h in ordered:
+                    if (h.buffer.queue if h.buffer is not None else now >= h.next_call_ns) and h.group not in taken:
+                        ready.append(h)
                 if not ready:
-                    if self.timers:
-                        yield from self.block(excluded, thread)
+                    if timers:
+                        yield from self.block((lambda h, g=taken: h.group in g) if taken else None, thread)
                     else:  # block() without timers
-                        ev = self._wake = Pulse(self.env)
+                        ev = self._wake = Pulse(env)
                         self._sleeper = thread
                         yield ev
                         self._wake = self._sleeper = None
                         self._waker = None
                         if self.wakeup_ns:
-                            yield self.env.timeout(self.wakeup_ns)
-                    ready = self.ready(excluded)
+                            yield env.timeout(self.wakeup_ns)
+                    now = env._now
+                    for h in ordered:
+                        if (h.buffer.queue if h.buffer is not None else now >= h.next_call_ns) and h.group not in taken:
+                            ready.append(h)
                 self.snapshot = ready
-                overhead += self.wait_ns
-                handle = self._next_from_snapshot()
+                overhead += wait_ns
             group = handle.group
             if group.exclusive:
                 group.taken = True
             if handle.kind == "timer":
-                ready_ns = handle.call_timer(self.env._now)
+                ready_ns = handle.call_timer(env._now)
                 mutex.release()
-                yield from self.sim.run_callback(thread, handle, None, ready_ns, overhead + self.dispatch_ns, False)
+                yield from run_callback(thread, handle, None, ready_ns, overhead + dispatch_ns, False)
             else:
                 mutex.release()
-                delivery = self.take(handle)
-                if delivery is not None:  # else the take fails, nothing runs
-                    yield from self.sim.run_callback(thread, handle, delivery, delivery.delivered_ns,
-                                                     overhead + self.dispatch_ns, self.proc.rclpy)
+                queue = handle.buffer.queue
+                if queue:  # the take: its oldest delivery; else the take fails, nothing runs
+                    delivery = queue.popleft()
+                    msg = delivery.msg
+                    records.delivery(msg.topic, msg.msg_id, handle.key, env._now, 0)
+                    yield from run_callback(thread, handle, delivery, delivery.delivered_ns, overhead + dispatch_ns,
+                                            rclpy)
             if group.exclusive:
                 group.taken = False
-            self.notify(thread)  # the interrupt guard condition: the waiting thread rebuilds its wait set
+            ev = self._wake
+            if ev is not None and ev._value is PENDING:  # notify(): the interrupt guard condition, the
+                self.notify(thread)  # waiting thread rebuilds its wait set
 
 
 class EventsExecutor(ExecutorBase):

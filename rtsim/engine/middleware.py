@@ -35,6 +35,7 @@ class Middleware:
         self.subs_by_topic = sim.subs_by_topic
         self.chain_topics = sim.chain_topics
         self.records = sim.records
+        self.keeps_tables = sim.records.keeps_tables
         #: (topic, publishing process or None) -> whether a send leaves the process
         self._leaves: dict[tuple[str, int], bool] = {}
         #: costs in ns by what they depend on (the platform's costs are fixed for the run)
@@ -213,8 +214,11 @@ class Middleware:
 
     def deliver(self, sub: CallbackRt, msg: Message, via_middleware: bool, waker=None) -> None:
         now = self.env._now
-        dropped = sub.buffer.push(Delivery(msg, now, via_middleware))
-        if self.records.keeps_tables:  # a summary counts takes and drops only
+        buf = sub.buffer  # SubscriptionBuffer.push, written out
+        queue = buf.queue
+        dropped = queue.popleft() if not buf.keep_all and len(queue) >= buf.depth else None
+        queue.append(Delivery(msg, now, via_middleware))
+        if self.keeps_tables:  # a summary counts takes and drops only
             self.records.delivery(msg.topic, msg.msg_id, sub.key, now, 1)
         if dropped is not None:
             self.records.delivery(dropped.msg.topic, dropped.msg.msg_id, sub.key, now, -1)

@@ -180,18 +180,13 @@ class SchedulerCore:
         job.version += 1
 
     def _on_finished(self, call) -> None:
-        done = self._finished(call.a, call.b)
-        if done is not None:  # the job's end, processed now (see _finished)
-            callbacks, done.callbacks = done.callbacks, None
-            for callback in callbacks:
-                callback(done)
-
-    def _finished(self, job: Job, version: int):
-        """End ``job``. Its ``done`` event is scheduled now, unless no other event is due at this
-        instant: then nothing could be processed between it and this end, and ``done`` is returned,
-        triggered, for :meth:`_on_finished` to process once this end is through (the same order)."""
+        """End the call's job (``a``) if it is still that run of it (version ``b``). Its ``done`` event
+        is scheduled now, unless no other event is due at this instant: then nothing could be
+        processed between it and this end, and ``done`` is processed here once this end is through
+        (the same order)."""
+        job, version = call.a, call.b
         if job.version != version or job.core < 0:
-            return None
+            return
         core = job.core
         slice_end = self._finishing(job, core)
         self._stop(job)
@@ -205,13 +200,16 @@ class SchedulerCore:
         else:
             done.succeed()
             done = None
-        if not self._has_waiter_for(core):
+        if self._has_waiter_for(core):
+            # hold the core for this thread until its process has run (same instant, after ``done``)
+            self.reserved[core] = (job.thread, slice_end)
+            call_in(env, 0, self._on_unreserve, core, job.thread)
+        else:
             self._left_idle(core)
-            return done
-        # hold the core for this thread until its process has run (same instant, after ``done``)
-        self.reserved[core] = (job.thread, slice_end)
-        call_in(env, 0, self._on_unreserve, core, job.thread)
-        return done
+        if done is not None:  # processed now, once this end is through
+            callbacks, done.callbacks = done.callbacks, None
+            for callback in callbacks:
+                callback(done)
 
     def _on_unreserve(self, call) -> None:
         self._unreserve(call.a, call.b)

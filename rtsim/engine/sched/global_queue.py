@@ -80,7 +80,7 @@ class GlobalQueue(SchedulerCore):
 
     def _min_vruntime(self) -> int:
         best = None
-        now = self.env.now
+        now = self.env._now
         for j in self.running:
             if j is not None and j.thread.rank == 0:
                 v = j.thread.vruntime + (now - j.started_at)
