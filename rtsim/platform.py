@@ -459,18 +459,33 @@ def load_platform(name: str, catalog_dir: Path = CATALOG_DIR, *, require_provena
     if not path.exists():
         known = ", ".join(catalog_names(catalog_dir)) or "none"
         raise InputError(f"unknown platform '{name}' (known: {known})", field="platform")
-    from rtsim.safe_yaml import load_yaml_file
+    from rtsim.safe_yaml import load_yaml_file, read_text_file
 
+    if require_provenance is None:
+        require_provenance = path.resolve().parent == Path(catalog_dir).resolve()
+    key = (str(path.resolve()), read_text_file(path), bool(require_provenance))
+    hit = _loaded.get(key)
+    if hit is not None:
+        return hit
     data = load_yaml_file(path) or {}
     if not isinstance(data, dict):
         raise InputError("a platform file must be a mapping", file=path)
     data.setdefault("name", path.stem)
+    standalone = "base" not in data  # one that starts from another depends on that file too
     platform = platform_from_dict(data, file=path, field="")
-    if require_provenance is None:
-        require_provenance = path.resolve().parent == Path(catalog_dir).resolve()
     if require_provenance:
         check_provenance(platform, file=path)
+    if standalone:
+        if len(_loaded) >= _LOADED_MAX:
+            _loaded.clear()
+        _loaded[key] = platform
     return platform
+
+
+#: Platforms loaded from files without ``base``, by (resolved path, text, provenance required): a sweep
+#: loads the same few for every point it builds. Platforms are frozen, so one object serves them all.
+_LOADED_MAX = 256
+_loaded: dict[tuple[str, str, bool], Platform] = {}
 
 
 def _deep_merge(base: dict, over: dict) -> dict:

@@ -170,11 +170,14 @@ def load_yaml_text(text: str, *, file: str | Path | None = None) -> Any:
 
 
 #: Parsed documents by their text (a sweep reads the same platform file for every point it builds):
-#: at most this many (of at most ``_PARSED_MAX_CHARS`` each) are kept, each handed out as a deep copy,
-#: so a caller may change what it gets.
-_PARSED_MAX = 256
+#: at most this many (of at most ``_PARSED_MAX_CHARS`` each, ``_PARSED_TOTAL_CHARS`` together) are
+#: kept, each handed out as a deep copy, so a caller may change what it gets. (The paper set reads
+#: its 288 scenario files twice: a limit below that parsed every one again.)
+_PARSED_MAX = 4096
 _PARSED_MAX_CHARS = 1 << 20
+_PARSED_TOTAL_CHARS = 64 << 20
 _parsed: dict[str, Any] = {}
+_parsed_chars = 0
 
 
 def load_yaml_file(path: str | Path) -> Any:
@@ -182,15 +185,18 @@ def load_yaml_file(path: str | Path) -> Any:
 
     The file is read every time; a text parsed before (a well-formed one: errors are not kept) is not
     parsed again."""
+    global _parsed_chars
     text = read_text_file(path)
     hit = _parsed.get(text, _MISSING)
     if hit is _MISSING:
         hit = load_yaml_text(text, file=path)
         if len(text) > _PARSED_MAX_CHARS:
             return hit
-        if len(_parsed) >= _PARSED_MAX:
+        if len(_parsed) >= _PARSED_MAX or _parsed_chars + len(text) > _PARSED_TOTAL_CHARS:
             _parsed.clear()
+            _parsed_chars = 0
         _parsed[text] = hit
+        _parsed_chars += len(text)
     return copy.deepcopy(hit)
 
 

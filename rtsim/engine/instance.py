@@ -17,9 +17,10 @@ from rtsim.engine.middleware import NOBODY
 class CallbackPlan:
     """What the instances of one callback need that never changes during the run."""
 
-    __slots__ = ("join", "at_start", "chains", "shared_gil", "simple", "publishes")
+    __slots__ = ("join", "at_start", "chains", "shared_gil", "simple", "publishes", "deserializes")
 
-    def __init__(self, join, at_start, chains, shared_gil: bool, simple: bool, publishes: tuple):
+    def __init__(self, join, at_start, chains, shared_gil: bool, simple: bool, publishes: tuple,
+                 deserializes: bool):
         self.join = join
         self.at_start = at_start
         self.chains = chains
@@ -28,6 +29,8 @@ class CallbackPlan:
         self.simple = simple
         #: (topic, bytes, payload, serialisation ns) per publish, in order
         self.publishes = publishes
+        #: whether a take may cost deserialisation (the platform gives its transport such costs)
+        self.deserializes = deserializes
 
 
 def plan_for(sim, cb: CallbackRt) -> CallbackPlan:
@@ -41,7 +44,8 @@ def plan_for(sim, cb: CallbackRt) -> CallbackPlan:
     middleware = sim.middleware
     publishes = tuple((topic, nbytes, payload, middleware.publish_ser_ns(proc, topic, nbytes, payload))
                       for topic, nbytes, payload in cb.publishes)
-    return CallbackPlan(join, at_start, sim.chains_by_key.get(cb.key), shared_gil, simple, publishes)
+    return CallbackPlan(join, at_start, sim.chains_by_key.get(cb.key), shared_gil, simple, publishes,
+                        bool(sim.platform.transport.deserialize))
 
 
 def run_simple(sim, thread, cb: CallbackRt, plan: CallbackPlan, delivery, ready_ns: int, pre: int):
@@ -55,7 +59,7 @@ def run_simple(sim, thread, cb: CallbackRt, plan: CallbackPlan, delivery, ready_
     if delivery is not None:
         msg = delivery.msg
         origins = msg.origins
-        if delivery.via_middleware:
+        if delivery.via_middleware and plan.deserializes:
             pre += sim.middleware.deserialize_ns(cb.process, msg)
     else:
         msg = None
