@@ -6,7 +6,7 @@ from collections import deque
 
 import simpy
 
-from rtsim.engine.clock import succeeded
+from rtsim.engine.clock import Pulse, succeeded
 
 
 class FifoLock:
@@ -24,7 +24,7 @@ class FifoLock:
         if self.holder is None:
             self.holder = owner
             return succeeded(self.env)
-        ev = self.env.event()
+        ev = Pulse(self.env)  # env.event() of rtsim.engine.clock.Clock, for any SimPy environment
         self.waiters.append((owner, ev))
         return ev
 

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from heapq import heappush
 
 import simpy
 
-from rtsim.engine.clock import Pulse, call_in, succeeded
+from rtsim.engine.clock import NORMAL, Call, Pulse, call_in, succeeded
 
 INF = math.inf
 
@@ -97,6 +98,8 @@ class SchedulerCore:
         #: the instant, so that a thread going on with more work (the next segment of its callback)
         #: keeps its core and its time slice instead of queueing behind the others as if it had slept
         self.reserved: list = [None] * ncores
+        #: how many cores are reserved now (none: an arriving job need not look)
+        self.n_reserved = 0
         self.slices: list[Slice] = []
         self._seq = 0
 
@@ -160,8 +163,11 @@ class SchedulerCore:
         job.slice_end = INF
         self.running[core] = job
         job.thread.last_core = core
-        if job.remaining != INF:
-            call_in(env, int(round(job.remaining)), self._on_finished, job, job.version)
+        if job.remaining != INF:  # call_in(env, remaining, self._on_finished, job, job.version), written out
+            delay = int(round(job.remaining))
+            if delay < 0:
+                raise ValueError(f"Negative delay {delay}")
+            heappush(env._queue, (now + delay, NORMAL, next(env._eid), Call(self._on_finished, job, job.version)))
         return now
 
     def _stop(self, job: Job) -> None:
@@ -202,6 +208,8 @@ class SchedulerCore:
             done = None
         if self._has_waiter_for(core):
             # hold the core for this thread until its process has run (same instant, after ``done``)
+            if self.reserved[core] is None:
+                self.n_reserved += 1
             self.reserved[core] = (job.thread, slice_end)
             call_in(env, 0, self._on_unreserve, core, job.thread)
         else:
@@ -218,6 +226,7 @@ class SchedulerCore:
         res = self.reserved[core]
         if res is not None and res[0] is thread:
             self.reserved[core] = None
+            self.n_reserved -= 1
             if self.running[core] is None:
                 self._dispatch(core)
 
@@ -229,6 +238,7 @@ class SchedulerCore:
             res = reserved[c]
             if res is not None and res[0] is th and self.running[c] is None:
                 reserved[c] = None
+                self.n_reserved -= 1
                 return c, res[1]
         return None
 

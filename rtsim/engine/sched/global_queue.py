@@ -31,7 +31,7 @@ class GlobalQueue(SchedulerCore):
             floor = self._min_vruntime() - self.sleeper_credit_ns
             if th.vruntime < floor:
                 th.vruntime = floor
-        kept = self._take_reserved(th)
+        kept = self._take_reserved(th) if self.n_reserved else None
         if kept is not None:
             self._start(job, kept[0], slice_end=kept[1])
             return

@@ -85,7 +85,7 @@ class PerCoreQueues(SchedulerCore):
     def _arrive(self, job: Job) -> None:
         th = job.thread
         chosen = self.wake_core.pop(th, None) if self.wake_core else None
-        kept = self._take_reserved(th)
+        kept = self._take_reserved(th) if self.n_reserved else None
         if kept is not None:
             self.policy.place_continuing(th, kept[0])
             self._start(job, kept[0], slice_end=kept[1])
