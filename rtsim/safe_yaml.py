@@ -34,8 +34,8 @@ _BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"), (code
          (codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16"))
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys."""
+class _NoDuplicateKeys:
+    """A SafeLoader's constructor that refuses duplicate keys."""
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, MappingNode):
@@ -53,6 +53,26 @@ class _Loader(yaml.SafeLoader):
                         raise _Duplicate(key, seen[key], key_node.start_mark.line + 1)
                     seen[key] = key_node.start_mark.line + 1
         return super().construct_mapping(node, deep=deep)
+
+
+class _Loader(_NoDuplicateKeys, yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys."""
+
+
+#: The same with libyaml's parser (PyYAML's C extension), where it is installed: the same nodes and
+#: the same constructor, several times faster. Used where the nesting cannot be deep (its composer
+#: recurses in C); any error makes the text go through :class:`_Loader`, whose messages are the ones
+#: given.
+_CLoader = type("_CLoader", (_NoDuplicateKeys, yaml.CSafeLoader), {}) if yaml.__with_libyaml__ else None
+#: The most nesting :class:`_CLoader` is given (bounded from above by :func:`_nesting_bound`).
+_C_MAX_NESTING = 4000
+
+
+def _nesting_bound(text: str) -> int:
+    """An upper bound of a document's nesting: a level opens only at a new line (indentation), with
+    a flow collection, or with a block entry or complex key on the same line."""
+    breaks = text.count("\n") + text.count("\r") + text.count("\x85") + text.count("\u2028") + text.count("\u2029")
+    return breaks + text.count("[") + text.count("{") + text.count("-") + text.count("?") + 1
 
 
 class _Duplicate(Exception):
@@ -147,7 +167,16 @@ def _check_size(root: Node, *, file) -> None:
 
 def load_yaml_text(text: str, *, file: str | Path | None = None) -> Any:
     """One YAML document from ``text``, with the checks of this module."""
-    loader = _Loader(text)
+    if _CLoader is not None and _nesting_bound(text) <= _C_MAX_NESTING:
+        try:
+            return _load(_CLoader, text, file)
+        except Exception:  # noqa: BLE001 - the pure-Python loader reports it, with its messages
+            pass
+    return _load(_Loader, text, file)
+
+
+def _load(loader_class, text: str, file) -> Any:
+    loader = loader_class(text)
     try:
         try:
             root = loader.get_single_node()
