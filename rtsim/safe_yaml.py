@@ -226,7 +226,37 @@ def load_yaml_file(path: str | Path) -> Any:
             _parsed_chars = 0
         _parsed[text] = hit
         _parsed_chars += len(text)
-    return copy.deepcopy(hit)
+    return copy_data(hit)
 
 
 _MISSING = object()
+_ATOMIC = frozenset({str, int, float, bool, type(None)})
+
+
+def copy_data(obj: Any) -> Any:
+    """``copy.deepcopy`` of what YAML gives, faster: dicts and lists are copied here (a part shared in
+    ``obj``, as an alias makes it, is shared in the copy too), str, int, float, bool and None are kept,
+    anything else goes to ``copy.deepcopy``. The result is the one ``copy.deepcopy`` gives."""
+    return _copy(obj, {})
+
+
+def _copy(obj: Any, memo: dict) -> Any:
+    cls = obj.__class__
+    if cls in _ATOMIC:
+        return obj
+    hit = memo.get(id(obj), _MISSING)
+    if hit is not _MISSING:
+        return hit
+    if cls is dict:
+        out: Any = {}
+        memo[id(obj)] = out
+        for k, v in obj.items():
+            out[k if k.__class__ in _ATOMIC else _copy(k, memo)] = v if v.__class__ in _ATOMIC else _copy(v, memo)
+        return out
+    if cls is list:
+        out = []
+        memo[id(obj)] = out
+        for v in obj:
+            out.append(v if v.__class__ in _ATOMIC else _copy(v, memo))
+        return out
+    return copy.deepcopy(obj, memo)

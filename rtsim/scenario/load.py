@@ -5,7 +5,6 @@ Errors name the file, the field (with list items shown by their name) and the re
 
 from __future__ import annotations
 
-import copy
 import math
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ from pydantic import ValidationError
 
 from rtsim.errors import InputError, ScenarioError
 from rtsim.platform import OVERHEAD_GROUPS, Platform, load_platform, platform_from_dict, scaled_overheads
-from rtsim.safe_yaml import load_yaml_file, load_yaml_text
+from rtsim.safe_yaml import copy_data, load_yaml_file, load_yaml_text
 from rtsim.scenario.model import ProfileTime, Scenario
 
 # Process fields that ``--set``/``--grid`` may name without a process: they apply to every process.
@@ -45,7 +44,7 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def apply_override(data: dict, key: str, value: Any, *, file: str | Path | None = None) -> dict:
     """Return a copy of the raw scenario mapping with ``key`` (dotted path) set to ``value``."""
-    data = copy.deepcopy(data)
+    data = copy_data(data)
     parts = key.split(".")
     if parts[0] not in Scenario.model_fields and parts[0] in PROCESS_SHORTHANDS:
         for i in range(len(data.get("processes") or [])):
@@ -123,7 +122,7 @@ def load_scenario(
 def scenario_from_dict(data: dict, *, file: str | Path | None = None, base_dir: Path | None = None,
                        allow: tuple[str, ...] | list[str] = (), warn=None) -> Scenario:
     """Validate a raw mapping (fields, then the graph's cross-references)."""
-    data = copy.deepcopy(data)
+    data = copy_data(data)
     data["platform"] = _resolve_platform(data.get("platform"), file)
     if "overheads" in data:
         factors = _overhead_factors(data.pop("overheads"), file)
