@@ -188,24 +188,9 @@ class MultiThreaded(ExecutorBase):
         for th in self.threads:
             self.env.process(self.run(th))
 
-    @staticmethod
-    def _group_taken(h: CallbackRt) -> bool:
-        return h.group.exclusive and h.group.taken
-
-    def _next_from_snapshot(self) -> CallbackRt | None:
-        snapshot = self.snapshot
-        if not snapshot:
-            return None
-        for i, h in enumerate(snapshot):
-            g = h.group
-            if not (g.exclusive and g.taken):
-                del snapshot[i]
-                return h
-        return None
-
     def run(self, thread):
-        """One thread's loop. The snapshot's next handle, the ready set and the take are written out
-        here (``_next_from_snapshot``, ``ready``, ``take``): this loop runs once or more per callback."""
+        """One thread's loop. The snapshot's next handle (the first whose group is free), the ready
+        set (``ready``) and the take (``take``) are written out here: it runs once or more per callback."""
         exclusive = list({h.group: None for h in self.handles if h.group.exclusive})
         mutex = self.wait_mutex
         env, ordered, timers, records = self.env, self.ordered, self.timers, self.sim.records

@@ -4,8 +4,8 @@ two simulations never share anything.
 
 The pieces: the graph (:mod:`rtsim.engine.graph`, built from the scenario with every time model
 resolved first), the environment (:mod:`rtsim.engine.clock`: SimPy's, with lighter events), the scheduler (:mod:`rtsim.engine.sched`), the middleware
-(:mod:`rtsim.engine.middleware`), the executors (:mod:`rtsim.engine.executors`) and the records
-(:mod:`rtsim.engine.records`).
+(:mod:`rtsim.engine.middleware`), the executors (:mod:`rtsim.engine.executors`), the callbacks' plans
+and their instances' fast path (:mod:`rtsim.engine.instance`) and the records (:mod:`rtsim.engine.records`).
 """
 
 from __future__ import annotations
