@@ -34,8 +34,8 @@ _BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"), (code
          (codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16"))
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys."""
+class _NoDuplicateKeys:
+    """A SafeLoader's constructor that refuses duplicate keys."""
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, MappingNode):
@@ -53,6 +53,26 @@ class _Loader(yaml.SafeLoader):
                         raise _Duplicate(key, seen[key], key_node.start_mark.line + 1)
                     seen[key] = key_node.start_mark.line + 1
         return super().construct_mapping(node, deep=deep)
+
+
+class _Loader(_NoDuplicateKeys, yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys."""
+
+
+#: The same with libyaml's parser (PyYAML's C extension), where it is installed: the same nodes and
+#: the same constructor, several times faster. Used where the nesting cannot be deep (its composer
+#: recurses in C); any error makes the text go through :class:`_Loader`, whose messages are the ones
+#: given.
+_CLoader = type("_CLoader", (_NoDuplicateKeys, yaml.CSafeLoader), {}) if yaml.__with_libyaml__ else None
+#: The most nesting :class:`_CLoader` is given (bounded from above by :func:`_nesting_bound`).
+_C_MAX_NESTING = 4000
+
+
+def _nesting_bound(text: str) -> int:
+    """An upper bound of a document's nesting: a level opens only at a new line (indentation), with
+    a flow collection, or with a block entry or complex key on the same line."""
+    breaks = text.count("\n") + text.count("\r") + text.count("\x85") + text.count("\u2028") + text.count("\u2029")
+    return breaks + text.count("[") + text.count("{") + text.count("-") + text.count("?") + 1
 
 
 class _Duplicate(Exception):
@@ -147,7 +167,16 @@ def _check_size(root: Node, *, file) -> None:
 
 def load_yaml_text(text: str, *, file: str | Path | None = None) -> Any:
     """One YAML document from ``text``, with the checks of this module."""
-    loader = _Loader(text)
+    if _CLoader is not None and _nesting_bound(text) <= _C_MAX_NESTING:
+        try:
+            return _load(_CLoader, text, file)
+        except Exception:  # noqa: BLE001 - the pure-Python loader reports it, with its messages
+            pass
+    return _load(_Loader, text, file)
+
+
+def _load(loader_class, text: str, file) -> Any:
+    loader = loader_class(text)
     try:
         try:
             root = loader.get_single_node()
@@ -170,11 +199,14 @@ def load_yaml_text(text: str, *, file: str | Path | None = None) -> Any:
 
 
 #: Parsed documents by their text (a sweep reads the same platform file for every point it builds):
-#: at most this many (of at most ``_PARSED_MAX_CHARS`` each) are kept, each handed out as a deep copy,
-#: so a caller may change what it gets.
-_PARSED_MAX = 256
+#: at most this many (of at most ``_PARSED_MAX_CHARS`` each, ``_PARSED_TOTAL_CHARS`` together) are
+#: kept, each handed out as a deep copy, so a caller may change what it gets. (The paper set reads
+#: its 288 scenario files twice: a limit below that parsed every one again.)
+_PARSED_MAX = 4096
 _PARSED_MAX_CHARS = 1 << 20
+_PARSED_TOTAL_CHARS = 64 << 20
 _parsed: dict[str, Any] = {}
+_parsed_chars = 0
 
 
 def load_yaml_file(path: str | Path) -> Any:
@@ -182,16 +214,49 @@ def load_yaml_file(path: str | Path) -> Any:
 
     The file is read every time; a text parsed before (a well-formed one: errors are not kept) is not
     parsed again."""
+    global _parsed_chars
     text = read_text_file(path)
     hit = _parsed.get(text, _MISSING)
     if hit is _MISSING:
         hit = load_yaml_text(text, file=path)
         if len(text) > _PARSED_MAX_CHARS:
             return hit
-        if len(_parsed) >= _PARSED_MAX:
+        if len(_parsed) >= _PARSED_MAX or _parsed_chars + len(text) > _PARSED_TOTAL_CHARS:
             _parsed.clear()
+            _parsed_chars = 0
         _parsed[text] = hit
-    return copy.deepcopy(hit)
+        _parsed_chars += len(text)
+    return copy_data(hit)
 
 
 _MISSING = object()
+_ATOMIC = frozenset({str, int, float, bool, type(None)})
+
+
+def copy_data(obj: Any) -> Any:
+    """``copy.deepcopy`` of what YAML gives, faster: dicts and lists are copied here (a part shared in
+    ``obj``, as an alias makes it, is shared in the copy too), str, int, float, bool and None are kept,
+    anything else goes to ``copy.deepcopy``. The result is the one ``copy.deepcopy`` gives."""
+    return _copy(obj, {})
+
+
+def _copy(obj: Any, memo: dict) -> Any:
+    cls = obj.__class__
+    if cls in _ATOMIC:
+        return obj
+    hit = memo.get(id(obj), _MISSING)
+    if hit is not _MISSING:
+        return hit
+    if cls is dict:
+        out: Any = {}
+        memo[id(obj)] = out
+        for k, v in obj.items():
+            out[k if k.__class__ in _ATOMIC else _copy(k, memo)] = v if v.__class__ in _ATOMIC else _copy(v, memo)
+        return out
+    if cls is list:
+        out = []
+        memo[id(obj)] = out
+        for v in obj:
+            out.append(v if v.__class__ in _ATOMIC else _copy(v, memo))
+        return out
+    return copy.deepcopy(obj, memo)

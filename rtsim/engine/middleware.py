@@ -35,6 +35,7 @@ class Middleware:
         self.subs_by_topic = sim.subs_by_topic
         self.chain_topics = sim.chain_topics
         self.records = sim.records
+        self.keeps_tables = sim.records.keeps_tables
         #: (topic, publishing process or None) -> whether a send leaves the process
         self._leaves: dict[tuple[str, int], bool] = {}
         #: costs in ns by what they depend on (the platform's costs are fixed for the run)
@@ -60,14 +61,19 @@ class Middleware:
         """Before a callback's publish: (serialisation ns the publishing thread spends first, the
         event its receive threads wait on, their processes) (:meth:`_begin_send`); the caller runs the
         serialisation and then calls :meth:`publish`."""
-        key = (proc, topic, nbytes, payload)
-        ser = self._pub_ser.get(key)
-        if ser is None:
-            ser = self._pub_ser[key] = self._serialize_ns(proc, topic, nbytes, payload)
+        ser = self.publish_ser_ns(proc, topic, nbytes, payload)
         if not ser:
             return 0, None, NOBODY
         sending, woken = self._begin_send(topic, nbytes, proc)
         return ser, sending, woken
+
+    def publish_ser_ns(self, proc: ProcessRt, topic: str, nbytes: int, payload: str) -> int:
+        """The serialisation ns of a publish (fixed for the run; 0: :meth:`begin_publish` does nothing)."""
+        key = (proc, topic, nbytes, payload)
+        ser = self._pub_ser.get(key)
+        if ser is None:
+            ser = self._pub_ser[key] = self._serialize_ns(proc, topic, nbytes, payload)
+        return ser
 
     def _serialize_ns(self, proc: ProcessRt, topic: str, nbytes: int, payload: str) -> int:
         """The serialisation a publish costs its thread (0 when no subscription needs the middleware)."""
@@ -212,8 +218,11 @@ class Middleware:
 
     def deliver(self, sub: CallbackRt, msg: Message, via_middleware: bool, waker=None) -> None:
         now = self.env._now
-        dropped = sub.buffer.push(Delivery(msg, now, via_middleware))
-        if self.records.keeps_tables:  # a summary counts takes and drops only
+        buf = sub.buffer  # SubscriptionBuffer.push, written out
+        queue = buf.queue
+        dropped = queue.popleft() if not buf.keep_all and len(queue) >= buf.depth else None
+        queue.append(Delivery(msg, now, via_middleware))
+        if self.keeps_tables:  # a summary counts takes and drops only
             self.records.delivery(msg.topic, msg.msg_id, sub.key, now, 1)
         if dropped is not None:
             self.records.delivery(dropped.msg.topic, dropped.msg.msg_id, sub.key, now, -1)

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from heapq import heappush
 
 import simpy
 
-from rtsim.engine.clock import Pulse, call_in, succeeded
+from rtsim.engine.clock import NORMAL, Call, Pulse, call_in, succeeded
 
 INF = math.inf
 
@@ -97,6 +98,8 @@ class SchedulerCore:
         #: the instant, so that a thread going on with more work (the next segment of its callback)
         #: keeps its core and its time slice instead of queueing behind the others as if it had slept
         self.reserved: list = [None] * ncores
+        #: how many cores are reserved now (none: an arriving job need not look)
+        self.n_reserved = 0
         self.slices: list[Slice] = []
         self._seq = 0
 
@@ -160,8 +163,11 @@ class SchedulerCore:
         job.slice_end = INF
         self.running[core] = job
         job.thread.last_core = core
-        if job.remaining != INF:
-            call_in(env, int(round(job.remaining)), self._on_finished, job, job.version)
+        if job.remaining != INF:  # call_in(env, remaining, self._on_finished, job, job.version), written out
+            delay = int(round(job.remaining))
+            if delay < 0:
+                raise ValueError(f"Negative delay {delay}")
+            heappush(env._queue, (now + delay, NORMAL, next(env._eid), Call(self._on_finished, job, job.version)))
         return now
 
     def _stop(self, job: Job) -> None:
@@ -180,18 +186,13 @@ class SchedulerCore:
         job.version += 1
 
     def _on_finished(self, call) -> None:
-        done = self._finished(call.a, call.b)
-        if done is not None:  # the job's end, processed now (see _finished)
-            callbacks, done.callbacks = done.callbacks, None
-            for callback in callbacks:
-                callback(done)
-
-    def _finished(self, job: Job, version: int):
-        """End ``job``. Its ``done`` event is scheduled now, unless no other event is due at this
-        instant: then nothing could be processed between it and this end, and ``done`` is returned,
-        triggered, for :meth:`_on_finished` to process once this end is through (the same order)."""
+        """End the call's job (``a``) if it is still that run of it (version ``b``). Its ``done`` event
+        is scheduled now, unless no other event is due at this instant: then nothing could be
+        processed between it and this end, and ``done`` is processed here once this end is through
+        (the same order)."""
+        job, version = call.a, call.b
         if job.version != version or job.core < 0:
-            return None
+            return
         core = job.core
         slice_end = self._finishing(job, core)
         self._stop(job)
@@ -205,13 +206,18 @@ class SchedulerCore:
         else:
             done.succeed()
             done = None
-        if not self._has_waiter_for(core):
+        if self._has_waiter_for(core):
+            # hold the core for this thread until its process has run (same instant, after ``done``)
+            if self.reserved[core] is None:
+                self.n_reserved += 1
+            self.reserved[core] = (job.thread, slice_end)
+            call_in(env, 0, self._on_unreserve, core, job.thread)
+        else:
             self._left_idle(core)
-            return done
-        # hold the core for this thread until its process has run (same instant, after ``done``)
-        self.reserved[core] = (job.thread, slice_end)
-        call_in(env, 0, self._on_unreserve, core, job.thread)
-        return done
+        if done is not None:  # processed now, once this end is through
+            callbacks, done.callbacks = done.callbacks, None
+            for callback in callbacks:
+                callback(done)
 
     def _on_unreserve(self, call) -> None:
         self._unreserve(call.a, call.b)
@@ -220,6 +226,7 @@ class SchedulerCore:
         res = self.reserved[core]
         if res is not None and res[0] is thread:
             self.reserved[core] = None
+            self.n_reserved -= 1
             if self.running[core] is None:
                 self._dispatch(core)
 
@@ -231,6 +238,7 @@ class SchedulerCore:
             res = reserved[c]
             if res is not None and res[0] is th and self.running[c] is None:
                 reserved[c] = None
+                self.n_reserved -= 1
                 return c, res[1]
         return None
 

@@ -31,7 +31,7 @@ class GlobalQueue(SchedulerCore):
             floor = self._min_vruntime() - self.sleeper_credit_ns
             if th.vruntime < floor:
                 th.vruntime = floor
-        kept = self._take_reserved(th)
+        kept = self._take_reserved(th) if self.n_reserved else None
         if kept is not None:
             self._start(job, kept[0], slice_end=kept[1])
             return
@@ -80,7 +80,7 @@ class GlobalQueue(SchedulerCore):
 
     def _min_vruntime(self) -> int:
         best = None
-        now = self.env.now
+        now = self.env._now
         for j in self.running:
             if j is not None and j.thread.rank == 0:
                 v = j.thread.vruntime + (now - j.started_at)
