@@ -155,8 +155,10 @@ def _debian_packages(where: Path, debs: Path | None, say) -> list[Path]:
     sources = where / "sources.list"
     sources.write_text(f"deb [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] "
                        f"http://deb.debian.org/debian {DEBIAN_SUITE} main\n")
+    cache = where / "cache"
+    (cache / "archives" / "partial").mkdir(parents=True)
     opts = [f"-o=Dir::Etc::sourcelist={sources}", "-o=Dir::Etc::sourceparts=/dev/null",
-            f"-o=Dir::State::Lists={lists}", "-o=APT::Sandbox::User=root", "-qq"]
+            f"-o=Dir::State::Lists={lists}", f"-o=Dir::Cache={cache}", "-o=APT::Sandbox::User=root", "-qq"]
     say(f"fetching {', '.join(f'{k} {v}' for k, v in UST_PACKAGES.items())} (Debian 11) with apt-get")
     _run(["apt-get", *opts, "update"], "apt-get update (Debian 11 package lists)")
     _run(["apt-get", *opts, "download", *(f"{k}={v}" for k, v in UST_PACKAGES.items())],
