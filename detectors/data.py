@@ -2,8 +2,9 @@
 
 The paper's Duckietown recordings are not public, so :func:`generate_run` renders them: a camera 10 cm
 above a floor of road tiles drives along a closed two-lane track (white edge lines, dashed yellow
-centre line, a few duckies beside the road) at 20 fps. The ground is drawn by a true ground-plane
-homography from the camera pose, so the optical flow between frames is that of a moving camera.
+centre line, a few duckies beside the road) at 24-34 cm/s and 20 fps. The ground is drawn by a true
+ground-plane homography from the camera pose, so the optical flow between frames is that of a moving
+camera (:func:`ground_flow` gives it exactly).
 Five scenes differ in floor, walls (the background above the horizon, which turns with the heading)
 and lighting; four runs per scene differ in start point, speed, lane wobble and sensor noise.
 
@@ -33,6 +34,7 @@ _CAM_PITCH_RAD = math.radians(19.0)
 _FOCAL_PX = 330.0
 _LANE_CM = 21.0           # one lane, between line centres
 _LINE_CM = 4.8            # tape width
+SPEED_CM_S = (24.0, 34.0)  # driving speed of a run, drawn uniformly from this range
 
 
 @dataclass(frozen=True)
@@ -215,7 +217,7 @@ class RunParams:
 
 def run_params(scene: int, run: int, seed: int) -> RunParams:
     rng = np.random.default_rng([seed, scene, run, 7])
-    return RunParams(start_cm=float(rng.uniform(0, TRACK_LENGTH_CM)), speed_cm_s=float(rng.uniform(24, 34)),
+    return RunParams(start_cm=float(rng.uniform(0, TRACK_LENGTH_CM)), speed_cm_s=float(rng.uniform(*SPEED_CM_S)),
                      wobble_cm=float(rng.uniform(1.0, 4.0)), wobble_hz=float(rng.uniform(0.15, 0.4)),
                      yaw_wobble_rad=float(rng.uniform(0.02, 0.06)))
 
@@ -227,12 +229,9 @@ def _check_scene_run(scene: int, run: int) -> None:
         raise InputError(f"run {run} is outside 0..{N_RUNS - 1}", field="run")
 
 
-def render_frame(scene: int, run: int, index: int, seed: int) -> np.ndarray:
-    """Frame ``index`` (at 20 fps) of a run, uint8 BGR 480x640."""
-    import cv2
-
+def camera_pose(scene: int, run: int, index: int, seed: int) -> tuple[float, float, float]:
+    """(x cm, y cm, heading rad) of the camera at frame ``index`` of a run."""
     _check_scene_run(scene, run)
-    sc = SCENES[scene]
     p = run_params(scene, run, seed)
     t = index / FPS
     s = p.start_cm + p.speed_cm_s * t
@@ -242,13 +241,39 @@ def render_frame(scene: int, run: int, index: int, seed: int) -> np.ndarray:
     x += lateral * nx
     y += lateral * ny
     heading += p.yaw_wobble_rad * math.sin(2 * math.pi * p.wobble_hz * t + 1.0)
+    return x, y, heading
+
+
+WALL_ROW = int(math.ceil(HORIZON_ROW + 12))   # rows above it show the walls
+
+
+def ground_flow(scene: int, run: int, index: int, seed: int) -> np.ndarray:
+    """The exact optical flow of the ground from frame ``index`` to ``index + 1``, (480, 640, 2)
+    float64 (dx, dy) in 640x480 pixels, from the two camera poses' ground-plane homographies; NaN in
+    the wall rows above ``WALL_ROW``."""
+    h0 = _homography(*camera_pose(scene, run, index, seed))
+    h1 = _homography(*camera_pose(scene, run, index + 1, seed))
+    ys, xs = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
+    pts = np.stack([xs, ys, np.ones_like(xs)], -1) @ (h1 @ np.linalg.inv(h0)).T
+    flow = np.stack([pts[..., 0] / pts[..., 2] - xs, pts[..., 1] / pts[..., 2] - ys], -1)
+    flow[:WALL_ROW] = np.nan
+    return flow
+
+
+def render_frame(scene: int, run: int, index: int, seed: int) -> np.ndarray:
+    """Frame ``index`` (at 20 fps) of a run, uint8 BGR 480x640."""
+    import cv2
+
+    x, y, heading = camera_pose(scene, run, index, seed)   # checks scene and run
+    sc = SCENES[scene]
+    t = index / FPS
 
     world = _cached("world", scene)
     hmat = _homography(x, y, heading)
     img = cv2.warpPerspective(world, hmat, (WIDTH, HEIGHT), flags=cv2.INTER_LINEAR,
                               borderMode=cv2.BORDER_CONSTANT, borderValue=sc.floor_bgr)
     # Above the horizon (plus a margin where the ground is too far to resolve): the walls.
-    wall_row = int(math.ceil(HORIZON_ROW + 12))
+    wall_row = WALL_ROW
     pano = _cached("pano", scene)
     shift = int(round(-heading * _FOCAL_PX)) % pano.shape[1]
     cols = (np.arange(WIDTH) + shift) % pano.shape[1]

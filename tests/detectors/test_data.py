@@ -3,7 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from detectors.data import decode_jpeg, encode_jpeg, generate_run, load_image_folder, load_run, load_video
+from detectors.data import (WALL_ROW, decode_jpeg, encode_jpeg, generate_run, ground_flow, load_image_folder, load_run,
+                            load_video)
 from rtsim.errors import InputError
 
 
@@ -21,6 +22,17 @@ def test_generator_is_deterministic_and_shaped():
 def test_camera_moves_between_frames():
     f = generate_run(0, 0, 2, seed=0).astype(float)
     assert np.abs(f[1] - f[0]).mean() > 2.0      # ground moves under the camera
+
+
+def test_ground_flow_is_the_forward_motion_of_the_floor():
+    flow = ground_flow(1, 2, 30, seed=0)
+    assert flow.shape == (480, 640, 2)
+    assert np.isnan(flow[:WALL_ROW]).all() and not np.isnan(flow[WALL_ROW:]).any()
+    # driving forward, the floor streams down the image, faster the nearer it is (lower rows)
+    v_mid, v_low = np.median(flow[300, :, 1]), np.median(flow[470, :, 1])
+    assert 0 < v_mid < v_low
+    # and sideways outwards: left half moves left, right half right, at the bottom row
+    assert np.median(flow[470, :200, 0]) < 0 < np.median(flow[470, 440:, 0])
 
 
 def test_scenes_differ():
