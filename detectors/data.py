@@ -2,7 +2,7 @@
 
 The paper's Duckietown recordings are not public, so :func:`generate_run` renders them: a camera 10 cm
 above a floor of road tiles drives along a closed two-lane track (white edge lines, dashed yellow
-centre line, a few duckies beside the road) at 24-34 cm/s and 20 fps. The ground is drawn by a true
+centre line, a few duckies beside the road) at 15-23 cm/s (lane following) and 20 fps. The ground is drawn by a true
 ground-plane homography from the camera pose, so the optical flow between frames is that of a moving
 camera (:func:`ground_flow` gives it exactly).
 Five scenes differ in floor, walls (the background above the horizon, which turns with the heading)
@@ -34,7 +34,11 @@ _CAM_PITCH_RAD = math.radians(19.0)
 _FOCAL_PX = 330.0
 _LANE_CM = 21.0           # one lane, between line centres
 _LINE_CM = 4.8            # tape width
-SPEED_CM_S = (24.0, 34.0)  # driving speed of a run, drawn uniformly from this range
+# Driving speed of a run, drawn uniformly from this range: a Duckiebot lane-following at the Duckietown
+# lane controller's nominal speed (v_bar 0.19 m/s, dt-core lane_controller_node default.yaml) +-20 %.
+# (Until benchmark version 6 the range was 24-34 cm/s, 1.3-1.8x that: at 20 fps the floor in the
+# lowest rows moved 9-27 px a frame at 120x160, beyond what the detector's one-level Farneback follows.)
+SPEED_CM_S = (15.0, 23.0)
 
 
 @dataclass(frozen=True)

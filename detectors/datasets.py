@@ -28,7 +28,7 @@ from detectors.data import N_RUNS, N_SCENES, encode_jpeg, generate_run
 from rtsim.errors import InputError
 
 EPISODE_FRAMES = 40
-CACHE_VERSION = 5     # bump when the generator, the augmentations or the splits change
+CACHE_VERSION = 6     # bump when the generator, the augmentations or the splits change
 CHUNK_FRAMES = 10
 BVAE_FACTORS = ("rain", "brightness")
 OF_FACTORS = ("rain", "snow")

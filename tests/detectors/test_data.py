@@ -3,8 +3,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from detectors.data import (WALL_ROW, decode_jpeg, encode_jpeg, generate_run, ground_flow, load_image_folder, load_run,
-                            load_video)
+from detectors.data import (
+    FPS,
+    SPEED_CM_S,
+    WALL_ROW,
+    decode_jpeg,
+    encode_jpeg,
+    generate_run,
+    ground_flow,
+    load_image_folder,
+    load_run,
+    load_video,
+    run_params,
+)
 from rtsim.errors import InputError
 
 
@@ -33,6 +44,15 @@ def test_ground_flow_is_the_forward_motion_of_the_floor():
     assert 0 < v_mid < v_low
     # and sideways outwards: left half moves left, right half right, at the bottom row
     assert np.median(flow[470, :200, 0]) < 0 < np.median(flow[470, 440:, 0])
+
+
+def test_runs_drive_at_a_duckiebots_lane_following_speed():
+    # Duckietown's lane controller drives at v_bar = 0.19 m/s; the runs draw 15-23 cm/s (+-20 %), so at
+    # 20 fps the camera travels 0.75-1.15 cm a frame (24-34 cm/s, 1.2-1.7 cm, until benchmark v6).
+    speeds = [run_params(s, r, seed).speed_cm_s for s in range(5) for r in range(4) for seed in range(5)]
+    assert SPEED_CM_S == (15.0, 23.0) and FPS == 20.0
+    assert 15.0 <= min(speeds) and max(speeds) <= 23.0 and max(speeds) - min(speeds) > 5.0
+    assert max(speeds) / FPS <= 1.15
 
 
 def test_scenes_differ():

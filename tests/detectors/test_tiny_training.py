@@ -52,7 +52,8 @@ def test_tiny_flow_vae_separates_reversed_motion():
         out = [st(pre(f)) for f in _jpegs(frames)]
         return out[2:]
 
-    train_frames = [generate_run(s, 0, 40, 0) for s in (0, 1)]
+    # 60 frames a run: since the runs drive at a Duckiebot's speed (benchmark v6) 40 give AUROC 0.64
+    train_frames = [generate_run(s, 0, 60, 0) for s in (0, 1)]
     raw = optflow.FlowStacker(2)
     flows = [raw.raw_flow(pre(f)) for f in _jpegs(train_frames[0])][1:]
     scale = float(np.percentile(np.abs(np.stack(flows)), 99.5))
@@ -80,7 +81,7 @@ def test_tiny_flow_vae_separates_reversed_motion():
     def scores(frames):
         return [optflow.score(eh(a), ev(b)) for a, b in stacks(frames, scale)]
 
-    assert auroc(scores(test), scores(backwards)) > 0.7   # 0.74 with this seed; chance is 0.5
+    assert auroc(scores(test), scores(backwards)) > 0.7   # 0.97 with this seed; chance is 0.5
 
 
 def test_free_bits_leave_small_kls_unpenalised_and_settings_are_checked():
