@@ -13,27 +13,27 @@ transport:
     per_kib_us: 0.02098
   inter_process:
     fixed_us: 0.0
-    per_kib_us: 12.23374
+    per_kib_us: 12.63157
   serialize:
     rclcpp:
       fixed_us: 0.222
       per_kib_us: 0.02098
     rclpy:
-      fixed_us: 312.058
-      per_kib_us: 1.3448
+      fixed_us: 192.508
+      per_kib_us: 0.79192
     rclpy_list:
-      fixed_us: 336.117
-      per_kib_us: 10.03896
+      fixed_us: 309.707
+      per_kib_us: 12.55251
   deserialize:
     rclcpp:
       fixed_us: 0.21
       per_kib_us: 0.02194
     rclpy:
       fixed_us: 0.0
-      per_kib_us: 8.49846
+      per_kib_us: 9.95922
     rclpy_list:
       fixed_us: 0.0
-      per_kib_us: 2.30742
+      per_kib_us: 3.07559
 memory:
   total_mb: 24105
   swap: none
@@ -57,17 +57,17 @@ provenance:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: end of Publisher.publish()
       to the subscriber''s reception stamp, sensor_msgs/Image, Fast DDS between two
-      processes, medians by size, linear fit (2026-12-18T16:00:01+00:00, jazzy rclpy
+      processes, medians by size, linear fit (2026-12-21T18:28:34+00:00, jazzy rclpy
       7.1.6, rmw_fastrtps_cpp)'
   transport.serialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: wall time in Publisher.publish()
       (rclpy''s conversion, CDR, the DDS write); rclpy_list adds building a Float64MultiArray
-      from ndarray.tolist() (2026-12-18T16:00:01+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
+      from ndarray.tolist() (2026-12-21T18:28:34+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
   transport.deserialize:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: reception stamp to
-      callback entry, less the executor''s wake-up and wait-set pass (2026-12-18T16:00:01+00:00,
+      callback entry, less the executor''s wake-up and wait-set pass (2026-12-21T18:28:34+00:00,
       jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
   memory.total_mb:
     kind: measured
@@ -76,44 +76,44 @@ provenance:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: CPU of a SingleThreadedExecutor''s
       thread per callback instance (wake-up, wait-set pass, take, an empty callback)
-      with 1, 9 and 33 subscriptions, linear fit (2026-12-18T16:00:01+00:00, jazzy
+      with 1, 9 and 33 subscriptions, linear fit (2026-12-21T18:28:34+00:00, jazzy
       rclpy 7.1.6, rmw_fastrtps_cpp)'
   executor.wakeup_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: condition-variable
-      wake-up (2026-12-18T16:00:01+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
+      wake-up (2026-12-21T18:28:34+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
   executor.rclpy_wait_per_entity_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: the slope of the
-      same fit, per subscription of the process (2026-12-18T16:00:01+00:00, jazzy
+      same fit, per subscription of the process (2026-12-21T18:28:34+00:00, jazzy
       rclpy 7.1.6, rmw_fastrtps_cpp)'
   executor.gil_handover_us:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: from a holder''s
       blocking call to a thread that waited for the interpreter lock running Python,
-      quantiles (2026-12-18T16:00:01+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
+      quantiles (2026-12-21T18:28:34+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
   executor.gil_brief_win:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: passes of Python
       as long as the executor''s pass, each ending in rcl_wait on a ready wait set,
       and a thread waiting for the lock on another core: wins per release over all
-      trials (2026-12-18T16:00:01+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
+      trials (2026-12-21T18:28:34+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
   executor.gil_brief_win_same_core:
     kind: measured
     source: 'profiles/measurements/x86-dev-ros-calibration.json: the same convoy with
-      both threads on one core (2026-12-18T16:00:01+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
+      both threads on one core (2026-12-21T18:28:34+00:00, jazzy rclpy 7.1.6, rmw_fastrtps_cpp)'
 executor:
-  wakeup_us: 17.5
-  rclpy_wait_us: 356.68
-  rclpy_wait_per_entity_us: 30.177
+  wakeup_us: 27.61
+  rclpy_wait_us: 541.87
+  rclpy_wait_per_entity_us: 50.943
   gil_handover_us:
-  - 13.83
-  - 14.46
-  - 15.66
-  - 29.14
-  - 33.43
-  - 43.1
-  - 60.99
-  - 85.04
-  gil_brief_win: 0.00483
-  gil_brief_win_same_core: 0.1108
+  - 24.38
+  - 26.39
+  - 27.99
+  - 34.09
+  - 43.65
+  - 51.98
+  - 64.04
+  - 217.11
+  gil_brief_win: 0.00346
+  gil_brief_win_same_core: 0.43716
