@@ -220,7 +220,12 @@ def build_live_stages(scenario: Scenario, proc: ProcessRt) -> dict:
     from rtsim.profiles.make import set_threads
 
     cfg = live_stage_config(scenario)
-    set_threads(int(cfg["threads"]))
+    import cv2
+    import torch
+
+    want = int(cfg["threads"])
+    if (cv2.getNumThreads(), torch.get_num_threads()) != (want, want):  # not sized before the fork
+        set_threads(want)
     model_dir = Path(cfg["model_dir"]) if cfg.get("model_dir") else None
     by_name = {st.name: st for st in build_stages(cfg["detector"], cfg["genes"], cfg["precision"], model_dir)}
     out = {}
@@ -579,6 +584,12 @@ def prepare_run(scenario: Scenario, trace_dir, cores, duration_s, seed, base_dir
     trace_dir.mkdir(parents=True, exist_ok=True)
     for old in (trace_dir / "parts").glob("*"):
         old.unlink()
+    if scenario.meta.get("live"):
+        # the stages' thread pools sized here, before the processes fork: resizing OpenCV's pool in a
+        # child forked after the parent had started it hangs (its worker threads are not in the child)
+        from rtsim.profiles.make import set_threads
+
+        set_threads(int(live_stage_config(scenario)["threads"]))
     return cores, trace_dir, duration, sim
 
 

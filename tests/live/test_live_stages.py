@@ -34,3 +34,24 @@ def test_live_stages_run_on_the_profiles_thread_count():
     finally:
         cv2.setNumThreads(before[0])
         torch.set_num_threads(before[1])
+
+
+def test_a_run_forked_after_opencv_started_its_pool_does_not_hang(tmp_path):
+    # the parent has run OpenCV on two threads (its pool's workers exist here, not in a forked child);
+    # the run sizes the pools before it forks, so the children need not resize them
+    import numpy as np
+
+    from rtsim.live.runner import run_live
+
+    before = (cv2.getNumThreads(), torch.get_num_threads())
+    try:
+        cv2.setNumThreads(2)
+        img = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+        for _ in range(5):
+            cv2.GaussianBlur(cv2.resize(img, (320, 240)), (7, 7), 0)
+        sc = load_scenario(ROOT / "tests/live/data/bvae-chain.yaml")
+        run = run_live(sc, tmp_path / "t", cores=[0], duration_s=1.0)
+        assert not run.interrupted and (tmp_path / "t" / "trace.csv").exists()
+    finally:
+        cv2.setNumThreads(before[0])
+        torch.set_num_threads(before[1])
