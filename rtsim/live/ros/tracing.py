@@ -62,6 +62,12 @@ CONTEXTS = ("vpid", "vtid", "procname")
 _INSTALL_LTTNG = "install LTTng's tools: apt-get install lttng-tools"
 
 
+def _is(name: str, prefix: str) -> bool:
+    """Whether ``name`` is the library of ``prefix`` (``liblttng-ust-`` is not ``liblttng-ust-tracepoint-``)."""
+    return name.startswith(prefix) and not any(
+        name.startswith(p) for p, _ in LIBRARIES if p != prefix and p.startswith(prefix))
+
+
 def wheel_libraries(distro: str = "jazzy") -> dict[str, str]:
     """The renamed file names of the wheels' LTTng-UST and userspace-RCU libraries, by Debian name."""
     files = None
@@ -77,8 +83,7 @@ def wheel_libraries(distro: str = "jazzy") -> dict[str, str]:
     names = sorted({Path(str(f)).name for f in files if str(f).startswith("ros_tracetools.libs/")})
     out = {}
     for prefix, debian in LIBRARIES:
-        hit = [n for n in names if n.startswith(prefix) and not any(
-            n.startswith(p) for p, _ in LIBRARIES if p != prefix and p.startswith(prefix))]
+        hit = [n for n in names if _is(n, prefix)]
         if len(hit) != 1:
             raise InputError(f"the tracetools wheel has {len(hit)} files named {prefix}* in ros_tracetools.libs "
                              f"(expected one): {hit}", field="ros2-tracing")
@@ -190,8 +195,7 @@ def load(directory: Path) -> None:
                          "set up before rclpy is imported", field="ros2-tracing")
     libs = []
     for prefix, _debian in LIBRARIES:
-        hit = [p for p in sorted(glob.glob(str(directory / f"{prefix}*")))
-               if not any(Path(p).name.startswith(q) for q, _ in LIBRARIES if q != prefix and q.startswith(prefix))]
+        hit = [p for p in sorted(glob.glob(str(directory / f"{prefix}*"))) if _is(Path(p).name, prefix)]
         libs.append(ctypes.CDLL(hit[0], mode=ctypes.RTLD_GLOBAL))
     ust = libs[-1]
     sigset = ctypes.create_string_buffer(128)  # sigset_t
